@@ -1,0 +1,25 @@
+"""Angle helpers shared by the simulator and the estimators."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["wrap_angle"]
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
+    """Map angles [rad] into [-pi, pi).
+
+    Parameters
+    ----------
+    angle : float or ndarray
+        Any shape.
+
+    Returns
+    -------
+    float or ndarray
+        Same shape, ``(angle + pi) mod 2 pi - pi``.
+    """
+    return (angle + np.pi) % TWO_PI - np.pi

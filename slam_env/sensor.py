@@ -1,0 +1,85 @@
+"""The range-bearing sensor: visibility (range, field of view, line of sight) and noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+
+from slam_env.config import SensorConfig
+from slam_env.geometry import wrap_angle
+from slam_env.vehicle import WALL_CATEGORY
+
+__all__ = ["BEARING", "RANGE", "observe_landmarks", "visible_landmarks"]
+
+#: Measurement component order used everywhere in the project: range, then bearing.
+RANGE, BEARING = 0, 1
+
+_WALL_RAYS = pymunk.ShapeFilter(mask=WALL_CATEGORY)
+
+
+def visible_landmarks(
+    pose: np.ndarray,
+    landmarks: np.ndarray,
+    config: SensorConfig,
+    space: pymunk.Space | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The landmarks the sensor sees from ``pose`` and their true measurements.
+
+    A landmark is visible if it is closer than ``max_range``, its bearing lies
+    within half the field of view of the heading (for a 180 deg field of view
+    this is the reference simulator's ``dx cos(phi) + dy sin(phi) > 0``), and,
+    when a space with walls is given, no wall segment cuts the ray to it.
+
+    Parameters
+    ----------
+    pose : ndarray, shape (3,)
+    landmarks : ndarray, shape (M, 2)
+    config : SensorConfig
+    space : pymunk.Space, optional
+        Walls are looked up in this space (pymunk segment queries).
+
+    Returns
+    -------
+    ids : ndarray of int64, shape (K,)
+        Indices of the visible landmarks, ascending.
+    ranges : ndarray, shape (K,)
+        True ranges [m].
+    bearings : ndarray, shape (K,)
+        True bearings relative to the heading [rad], wrapped.
+    """
+    delta = landmarks - pose[:2]
+    dist2 = np.einsum("ij,ij->i", delta, delta)
+    bearing = wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - pose[2])
+    half_fov = 0.5 * config.field_of_view
+    if np.isclose(half_fov, 0.5 * np.pi):
+        in_view = delta[:, 0] * np.cos(pose[2]) + delta[:, 1] * np.sin(pose[2]) > 0.0
+    else:
+        in_view = np.abs(bearing) < half_fov
+    ids = np.flatnonzero((dist2 < config.max_range**2) & in_view)
+    if space is not None and ids.size and len(space.static_body.shapes):
+        start = (float(pose[0]), float(pose[1]))
+        clear = [
+            space.segment_query_first(start, (float(x), float(y)), 0.0, _WALL_RAYS) is None
+            for x, y in landmarks[ids]
+        ]
+        ids = ids[np.asarray(clear, dtype=bool)]
+    return ids.astype(np.int64), np.sqrt(dist2[ids]), bearing[ids]
+
+
+def observe_landmarks(
+    pose: np.ndarray,
+    landmarks: np.ndarray,
+    config: SensorConfig,
+    measurement_std: tuple[float, float],
+    rng: np.random.Generator,
+    space: pymunk.Space | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Visible landmarks with N(0, R) noise added to range [m] and bearing [rad].
+
+    Parameters are those of :func:`visible_landmarks`, plus ``measurement_std``
+    (sigma_r [m], sigma_b [rad]) and the generator that draws the noise. The
+    noisy bearing is wrapped into [-pi, pi).
+    """
+    ids, ranges, bearings = visible_landmarks(pose, landmarks, config, space)
+    noise = rng.standard_normal((ids.size, 2)) * np.asarray(measurement_std)
+    return ids, ranges + noise[:, RANGE], wrap_angle(bearings + noise[:, BEARING])

@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+
+import slam_env
+from slam_env import LandmarkSLAMEnv, Overlay
+from slam_env.render import ellipse_points
+
+
+def test_rgb_frame_shape_and_content():
+    env = LandmarkSLAMEnv(render_mode="rgb_array", render_size=400)
+    env.reset(seed=0)
+    blank = env.render()
+    assert blank.shape == (400, 400, 3) and blank.dtype == np.uint8
+    for _ in range(8):
+        env.step(np.array([3.0, 0.0]))
+    frame = env.render()
+    # landmark blue and ray red are present
+    assert np.any(np.all(frame == (30, 70, 200), axis=-1))
+    assert np.any(np.all(frame == (230, 60, 60), axis=-1))
+
+
+def test_overlay_is_drawn():
+    env = LandmarkSLAMEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    before = env.render()
+    env.set_overlay(
+        Overlay(
+            particle_poses=np.array([[0.0, 5.0, 0.0], [1.0, 5.0, 0.0]]),
+            path=np.array([[0.0, 0.0], [50.0, 50.0]]),
+            landmark_means=np.array([[50.0, 50.0]]),
+            landmark_covs=np.array([[[4.0, 1.0], [1.0, 2.0]]]),
+        )
+    )
+    after = env.render()
+    assert np.any(np.all(after == (230, 130, 0), axis=-1))  # estimated path
+    assert np.any(np.all(after == (160, 0, 160), axis=-1))  # ellipse
+    assert not np.array_equal(before, after)
+
+
+def test_overlay_rejects_bad_shapes():
+    with pytest.raises(ValueError, match="particle_poses"):
+        Overlay(particle_poses=np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="landmark_covs"):
+        Overlay(landmark_covs=np.zeros((1, 2, 2)))
+    with pytest.raises(TypeError, match="overlay"):
+        LandmarkSLAMEnv().set_overlay({"path": []})
+
+
+def test_ellipse_points_are_two_sigma():
+    cov = np.array([[4.0, 1.0], [1.0, 2.0]])
+    pts = ellipse_points(np.array([[1.0, 2.0]]), cov[None], n=16)[0] - [1.0, 2.0]
+    mahalanobis2 = np.einsum("ni,ij,nj->n", pts, np.linalg.inv(cov), pts)
+    np.testing.assert_allclose(mahalanobis2, 4.0, rtol=1e-12)
+    # the widest point is at 2 sigma along the major axis
+    assert np.linalg.norm(pts, axis=1).max() == pytest.approx(2 * np.sqrt(np.linalg.eigvalsh(cov).max()))
+
+
+def test_walls_are_drawn():
+    env = LandmarkSLAMEnv(scenario="walls", render_mode="rgb_array")
+    env.reset(seed=0)
+    assert np.any(np.all(env.render() == (0, 0, 0), axis=-1))
+
+
+def test_render_without_mode_warns():
+    env = slam_env.LandmarkSLAMEnv()
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
