@@ -11,9 +11,9 @@ import gymnasium as gym
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-import slam_env  # noqa: E402
+import slam_env
 
 
 def main(out: str = "episode.png") -> str:
@@ -25,7 +25,7 @@ def main(out: str = "episode.png") -> str:
     scans = 0
     terminated = truncated = False
     while not (terminated or truncated):
-        obs, reward, terminated, truncated, info = env.step(controller(info["true_pose"]))
+        obs, _reward, terminated, truncated, info = env.step(controller(info["true_pose"]))
         scans += bool(obs["mask"].any())
     frame = env.render()
     env.close()

@@ -1,0 +1,185 @@
+"""Motion and measurement models with analytic Jacobians, vectorised over any leading axes.
+
+Each model is a small object that the FastSLAM framework takes in. Poses are
+(x [m], y [m], heading [rad]); measurements are (range [m], bearing [rad]) in
+the order of :data:`slam_env.RANGE` and :data:`slam_env.BEARING`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol
+
+import numpy as np
+
+from slam_env.geometry import wrap_angle
+from slam_env.sensor import BEARING, RANGE
+from slam_env.vehicle import bicycle_step
+
+__all__ = [
+    "BEARING",
+    "RANGE",
+    "BicycleModel",
+    "MotionModel",
+    "RangeBearingModel",
+    "UnicycleModel",
+]
+
+
+class MotionModel(Protocol):
+    """pose' = f(pose, control, dt), with the Jacobians an EKF-style rule needs."""
+
+    control_dim: int
+
+    def step(self, pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarray:
+        """(..., 3), (..., c) -> (..., 3)."""
+        ...
+
+    def jacobians(self, pose: np.ndarray, control: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """d pose' / d pose (..., 3, 3) and d pose' / d control (..., 3, c)."""
+        ...
+
+
+@dataclasses.dataclass(frozen=True)
+class BicycleModel:
+    """The front-wheel bicycle model of the reference simulator.
+
+    ``x' = x + V dt cos(G + phi)``, ``y' = y + V dt sin(G + phi)``,
+    ``phi' = wrap(phi + V dt sin(G) / WB)``; control (V [m/s], G [rad]).
+
+    Parameters
+    ----------
+    wheelbase : float
+        WB [m].
+    """
+
+    wheelbase: float = 4.0
+    control_dim: int = 2
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.wheelbase) and self.wheelbase > 0):
+            raise ValueError(f"BicycleModel.wheelbase must be > 0 [m], got {self.wheelbase!r}")
+
+    def step(self, pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarray:
+        """Move poses (..., 3) with controls (..., 2) over dt [s]."""
+        control = np.asarray(control, dtype=np.float64)
+        return bicycle_step(pose, control[..., 0], control[..., 1], dt, self.wheelbase)
+
+    def jacobians(self, pose: np.ndarray, control: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """d pose'/d pose (..., 3, 3) and d pose'/d (V, G) (..., 3, 2)."""
+        pose, control = np.asarray(pose, dtype=np.float64), np.asarray(control, dtype=np.float64)
+        v, g = control[..., 0], control[..., 1]
+        a = g + pose[..., 2]
+        c, s = np.cos(a), np.sin(a)
+        shape = np.broadcast_shapes(pose.shape[:-1], control.shape[:-1])
+        fs = np.zeros((*shape, 3, 3))
+        fs[..., 0, 0] = fs[..., 1, 1] = fs[..., 2, 2] = 1.0
+        fs[..., 0, 2] = -v * dt * s
+        fs[..., 1, 2] = v * dt * c
+        fu = np.zeros((*shape, 3, 2))
+        fu[..., 0, 0] = dt * c
+        fu[..., 0, 1] = -v * dt * s
+        fu[..., 1, 0] = dt * s
+        fu[..., 1, 1] = v * dt * c
+        fu[..., 2, 0] = dt * np.sin(g) / self.wheelbase
+        fu[..., 2, 1] = v * dt * np.cos(g) / self.wheelbase
+        return fs, fu
+
+
+@dataclasses.dataclass(frozen=True)
+class UnicycleModel:
+    """Unicycle odometry (real robots such as UTIAS MRCLAM's).
+
+    ``x' = x + v dt cos(phi)``, ``y' = y + v dt sin(phi)``,
+    ``phi' = wrap(phi + w dt)``; control (v [m/s], w [rad/s]).
+    """
+
+    control_dim: int = 2
+
+    def step(self, pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarray:
+        """Move poses (..., 3) with controls (..., 2) over dt [s]."""
+        pose, control = np.asarray(pose, dtype=np.float64), np.asarray(control, dtype=np.float64)
+        v, w = control[..., 0], control[..., 1]
+        out = np.empty(np.broadcast_shapes(pose.shape, (*control.shape[:-1], 3)))
+        out[..., 0] = pose[..., 0] + v * dt * np.cos(pose[..., 2])
+        out[..., 1] = pose[..., 1] + v * dt * np.sin(pose[..., 2])
+        out[..., 2] = wrap_angle(pose[..., 2] + w * dt)
+        return out
+
+    def jacobians(self, pose: np.ndarray, control: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """d pose'/d pose (..., 3, 3) and d pose'/d (v, w) (..., 3, 2)."""
+        pose, control = np.asarray(pose, dtype=np.float64), np.asarray(control, dtype=np.float64)
+        v = control[..., 0]
+        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        shape = np.broadcast_shapes(pose.shape[:-1], control.shape[:-1])
+        fs = np.zeros((*shape, 3, 3))
+        fs[..., 0, 0] = fs[..., 1, 1] = fs[..., 2, 2] = 1.0
+        fs[..., 0, 2] = -v * dt * s
+        fs[..., 1, 2] = v * dt * c
+        fu = np.zeros((*shape, 3, 2))
+        fu[..., 0, 0] = dt * c
+        fu[..., 1, 0] = dt * s
+        fu[..., 2, 1] = dt
+        return fs, fu
+
+
+@dataclasses.dataclass(frozen=True)
+class RangeBearingModel:
+    """Range and bearing from a pose to a point landmark, and the inverse.
+
+    ``h(s, mu) = (sqrt(dx^2 + dy^2), wrap(atan2(dy, dx) - phi))`` with
+    ``(dx, dy) = mu - (x, y)``; inverse
+    ``h^-1(z, s) = (x + r cos(phi + b), y + r sin(phi + b))``.
+    """
+
+    #: Index of the bearing in a measurement (an angle output for the GWI rules).
+    angle_dims: tuple[int, ...] = (BEARING,)
+
+    def predict(self, pose: np.ndarray, landmark: np.ndarray) -> np.ndarray:
+        """h: poses (..., 3) and landmarks (..., 2) -> (..., 2)."""
+        dx = landmark[..., 0] - pose[..., 0]
+        dy = landmark[..., 1] - pose[..., 1]
+        out = np.empty((*np.broadcast_shapes(pose.shape[:-1], landmark.shape[:-1]), 2))
+        out[..., RANGE] = np.hypot(dx, dy)
+        out[..., BEARING] = wrap_angle(np.arctan2(dy, dx) - pose[..., 2])
+        return out
+
+    def jacobians(self, pose: np.ndarray, landmark: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hs = dh/ds (..., 2, 3) and Hm = dh/dmu (..., 2, 2) (REFERENCE.md section 3)."""
+        dx = landmark[..., 0] - pose[..., 0]
+        dy = landmark[..., 1] - pose[..., 1]
+        d2 = dx * dx + dy * dy
+        d = np.sqrt(d2)
+        hm = np.empty((*d.shape, 2, 2))
+        hm[..., 0, 0], hm[..., 0, 1] = dx / d, dy / d
+        hm[..., 1, 0], hm[..., 1, 1] = -dy / d2, dx / d2
+        hs = np.empty((*d.shape, 2, 3))
+        hs[..., :, :2] = -hm
+        hs[..., 0, 2], hs[..., 1, 2] = 0.0, -1.0
+        return hs, hm
+
+    def predict_joint(self, b: np.ndarray) -> np.ndarray:
+        """h of the stacked vector b = [s; mu] (..., 5) -> (..., 2)."""
+        return self.predict(b[..., :3], b[..., 3:5])
+
+    def jacobian_joint(self, b: np.ndarray) -> np.ndarray:
+        """d h / d b = [Hs, Hm] (..., 2, 5)."""
+        hs, hm = self.jacobians(b[..., :3], b[..., 3:5])
+        return np.concatenate([hs, hm], axis=-1)
+
+    def inverse(self, z: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """h^-1: measurements (..., 2) and poses (..., 3) -> landmark positions (..., 2)."""
+        a = pose[..., 2] + z[..., BEARING]
+        out = np.empty((*np.broadcast_shapes(z.shape[:-1], pose.shape[:-1]), 2))
+        out[..., 0] = pose[..., 0] + z[..., RANGE] * np.cos(a)
+        out[..., 1] = pose[..., 1] + z[..., RANGE] * np.sin(a)
+        return out
+
+    def inverse_jacobian(self, z: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """d h^-1 / d z (..., 2, 2)."""
+        a = pose[..., 2] + z[..., BEARING]
+        c, s, r = np.cos(a), np.sin(a), z[..., RANGE]
+        jac = np.empty((*np.broadcast_shapes(z.shape[:-1], pose.shape[:-1]), 2, 2))
+        jac[..., 0, 0], jac[..., 0, 1] = c, -r * s
+        jac[..., 1, 0], jac[..., 1, 1] = s, r * c
+        return jac
