@@ -20,6 +20,7 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
     Returns
     -------
     float or ndarray
-        Same shape, ``(angle + pi) mod 2 pi - pi``.
+        Same shape, ``angle - 2 pi floor((angle + pi) / 2 pi)`` (the same as
+        ``(angle + pi) mod 2 pi - pi``; floor is several times faster than mod).
     """
-    return (angle + np.pi) % TWO_PI - np.pi
+    return angle - TWO_PI * np.floor((angle + np.pi) / TWO_PI)

@@ -147,6 +147,7 @@ def point_transform(
     cov_weights: np.ndarray,
     *,
     angle_dims: Sequence[int] = (),
+    deviations: np.ndarray | None = None,
 ) -> Moments:
     """The weighted-point transform shared by every point rule.
 
@@ -162,6 +163,9 @@ def point_transform(
         Output components that are angles [rad]: their mean is taken relative
         to the reference point and wrapped, and their deviations are wrapped,
         so that points straddling +/- pi average correctly.
+    deviations : ndarray, shape (..., p, n), optional
+        ``points - x_mean`` when the caller has them (the point rules pass
+        ``S xi_j``, which is exact); computed from the weights otherwise.
 
     Returns
     -------
@@ -170,22 +174,25 @@ def point_transform(
         ``x_mean = sum_i wm_i x_i``.
     """
     y = np.asarray(fn(points), dtype=np.float64)  # (..., p, m)
-    mask = _angle_mask(y.shape[-1], angle_dims)
-    if mask.any():
+    if len(angle_dims):
         ref = y[..., :1, :]
-        rel = np.where(mask, wrap_angle(y - ref), y - ref)
-        y_mean = ref[..., 0, :] + np.einsum("p,...pm->...m", mean_weights, rel)
-        y_mean = np.where(mask, wrap_angle(y_mean), y_mean)
+        rel = y - ref
+        for d in angle_dims:  # in place on views: one or two angle components
+            rel[..., d] = wrap_angle(rel[..., d])
+        y_mean = ref[..., 0, :] + np.tensordot(rel, mean_weights, axes=([-2], [0]))
+        for d in angle_dims:
+            y_mean[..., d] = wrap_angle(y_mean[..., d])
         dy = y - y_mean[..., None, :]
-        dy = np.where(mask, wrap_angle(dy), dy)
+        for d in angle_dims:
+            dy[..., d] = wrap_angle(dy[..., d])
     else:
-        y_mean = np.einsum("p,...pm->...m", mean_weights, y)
+        y_mean = np.tensordot(y, mean_weights, axes=([-2], [0]))
         dy = y - y_mean[..., None, :]
-    x_mean = np.einsum("p,...pn->...n", mean_weights, points)
-    dx = points - x_mean[..., None, :]
-    weighted = cov_weights[:, None] * dy
-    cov = np.einsum("...pi,...pj->...ij", weighted, dy)
-    cross = np.einsum("...pi,...pj->...ij", dx, weighted)
+    if deviations is None:
+        deviations = points - np.tensordot(points, mean_weights, axes=([-2], [0]))[..., None, :]
+    weighted_t = np.swapaxes(cov_weights[:, None] * dy, -1, -2)  # (..., m, p)
+    cov = weighted_t @ dy
+    cross = np.swapaxes(deviations, -1, -2) @ np.swapaxes(weighted_t, -1, -2)
     return Moments(y_mean, _symmetrise(cov), cross)
 
 
@@ -197,6 +204,8 @@ class PointRule:
     """
 
     name = "point rule"
+    #: True when sum_j w_j xi_j = 0 (the input mean is the weighted mean of the points).
+    symmetric = False
 
     def unit_points(self, n: int) -> np.ndarray:
         """The points for N(0, I_n), shape (p, n)."""
@@ -208,13 +217,29 @@ class PointRule:
 
     def points(self, mean: np.ndarray, cov: np.ndarray, policy: SqrtPolicy = "raise") -> np.ndarray:
         """The points for N(mean, cov), shape (..., p, n)."""
-        return self._points(*_check_input(mean, cov), policy)[0]
+        mean, cov = _check_input(mean, cov)
+        return mean[..., None, :] + self._offsets(cov, policy)[0]
 
-    def _points(self, mean: np.ndarray, cov: np.ndarray, policy: SqrtPolicy) -> tuple[np.ndarray, SqrtReport]:
+    def _offsets(self, cov: np.ndarray, policy: SqrtPolicy) -> tuple[np.ndarray, SqrtReport]:
+        """S xi_j for every point, shape (..., p, n), and the square root's report."""
         sqrt_cov, report = psd_sqrt(cov, policy, name="input covariance")
-        # point j = mean + S xi_j: (..., n, n) @ (n, p) -> (..., n, p)
-        offsets = np.swapaxes(sqrt_cov @ self.unit_points(mean.shape[-1]).T, -1, -2)
-        return mean[..., None, :] + offsets, report
+        n = cov.shape[-1]
+        unit = self._unit_points_cached(n)
+        # one 2-D product over the whole batch: rows of S times the unit points, (..., n, p)
+        offsets = (sqrt_cov.reshape(-1, n) @ unit.T).reshape((*sqrt_cov.shape[:-1], len(unit)))
+        return np.swapaxes(offsets, -1, -2), report
+
+    def _unit_points_cached(self, n: int) -> np.ndarray:
+        cache = self.__dict__.setdefault("_cache", {})
+        if ("points", n) not in cache:
+            cache["points", n] = self.unit_points(n)
+        return cache["points", n]
+
+    def _weights_cached(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        cache = self.__dict__.setdefault("_cache", {})
+        if ("weights", n) not in cache:
+            cache["weights", n] = self.weights(n)
+        return cache["weights", n]
 
     def transform(
         self,
@@ -232,9 +257,14 @@ class PointRule:
         returned ``Moments.report`` counts the repairs.
         """
         mean, cov = _check_input(mean, cov)
-        pts, report = self._points(mean, cov, policy)
-        wm, wc = self.weights(mean.shape[-1])
-        moments = point_transform(fn, pts, wm, wc, angle_dims=angle_dims)
+        offsets, report = self._offsets(cov, policy)
+        wm, wc = self._weights_cached(mean.shape[-1])
+        # the deviations from the input mean are the offsets themselves when the
+        # weighted offsets cancel (symmetric rules); otherwise recompute them
+        deviations = offsets if self.symmetric else None
+        moments = point_transform(
+            fn, mean[..., None, :] + offsets, wm, wc, angle_dims=angle_dims, deviations=deviations
+        )
         return dataclasses.replace(moments, report=report)
 
     def stability_factor(self, n: int) -> float:
@@ -259,6 +289,8 @@ class UnscentedTransform(PointRule):
         (matches the fourth moments of each coordinate; negative centre weight
         for n > 3).
     """
+
+    symmetric = True
 
     def __init__(self, alpha: float = 1.0, beta: float = 0.0, kappa: float | None = None) -> None:
         for label, value in (("alpha", alpha), ("beta", beta), ("kappa", 0.0 if kappa is None else kappa)):
@@ -311,6 +343,7 @@ class CubatureRule(PointRule):
     """
 
     name = "cubature"
+    symmetric = True
 
     def __repr__(self) -> str:
         return "CubatureRule()"
