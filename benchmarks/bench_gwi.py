@@ -30,7 +30,12 @@ def main(batch: int = 1000) -> dict:
 
             def run(rule=rule, c=c):
                 return rule.transform(
-                    model.predict_joint, mean, c, jacobian=model.jacobian_joint, angle_dims=(1,), policy="repair"
+                    model.predict_joint,
+                    mean,
+                    c,
+                    jacobian=model.jacobian_joint,
+                    angle_dims=(1,),
+                    policy="repair",
                 )
 
             number = 200

@@ -51,11 +51,15 @@ def bicycle_step(
     pose = np.asarray(pose, dtype=np.float64)
     heading = pose[..., 2]
     direction = steer + heading
-    out = np.empty(np.broadcast_shapes(pose.shape, (*np.shape(speed), 3), (*np.shape(steer), 3)))
-    out[..., 0] = pose[..., 0] + speed * dt * np.cos(direction)
-    out[..., 1] = pose[..., 1] + speed * dt * np.sin(direction)
-    out[..., 2] = wrap_angle(heading + speed * dt * np.sin(steer) / wheelbase)
-    return out
+    step = speed * dt
+    return np.stack(
+        [
+            pose[..., 0] + step * np.cos(direction),
+            pose[..., 1] + step * np.sin(direction),
+            wrap_angle(heading + step * np.sin(steer) / wheelbase),
+        ],
+        axis=-1,
+    )
 
 
 class PymunkCar:

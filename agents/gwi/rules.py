@@ -90,9 +90,9 @@ def _check_input(mean: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndar
     cov = np.asarray(cov, dtype=np.float64)
     if mean.ndim < 1 or cov.shape != (*mean.shape, mean.shape[-1]):
         raise ValueError(f"mean (..., n) and cov (..., n, n) do not match: {mean.shape} and {cov.shape}")
-    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
-        raise ValueError("mean and cov must be finite")
-    return mean, cov
+    if not np.isfinite(mean).all():
+        raise ValueError("mean must be finite")
+    return mean, cov  # the covariance's finiteness is checked by psd_sqrt or below
 
 
 def _angle_mask(m: int, angle_dims: Sequence[int]) -> np.ndarray:
@@ -126,6 +126,8 @@ class Linearization:
         if jacobian is None:
             raise TypeError("Linearization.transform needs the jacobian= of fn")
         mean, cov = _check_input(mean, cov)
+        if not np.isfinite(cov).all():
+            raise ValueError("cov must be finite")
         y = np.asarray(fn(mean), dtype=np.float64)
         jac = np.asarray(jacobian(mean), dtype=np.float64)
         cross = cov @ np.swapaxes(jac, -1, -2)
@@ -148,6 +150,7 @@ def point_transform(
     *,
     angle_dims: Sequence[int] = (),
     deviations: np.ndarray | None = None,
+    report: SqrtReport | None = None,
 ) -> Moments:
     """The weighted-point transform shared by every point rule.
 
@@ -166,6 +169,8 @@ def point_transform(
     deviations : ndarray, shape (..., p, n), optional
         ``points - x_mean`` when the caller has them (the point rules pass
         ``S xi_j``, which is exact); computed from the weights otherwise.
+    report : SqrtReport, optional
+        Passed through to the result (the square root's repairs).
 
     Returns
     -------
@@ -175,25 +180,25 @@ def point_transform(
     """
     y = np.asarray(fn(points), dtype=np.float64)  # (..., p, m)
     if len(angle_dims):
-        ref = y[..., :1, :]
-        rel = y - ref
+        ref = y[..., 0, :]
+        dy = y - ref[..., None, :]
         for d in angle_dims:  # in place on views: one or two angle components
-            rel[..., d] = wrap_angle(rel[..., d])
-        y_mean = ref[..., 0, :] + np.tensordot(rel, mean_weights, axes=([-2], [0]))
+            dy[..., d] = wrap_angle(dy[..., d])
+        shift = mean_weights @ dy  # the mean's offset from the reference point
+        y_mean = ref + shift
+        dy -= shift[..., None, :]
         for d in angle_dims:
             y_mean[..., d] = wrap_angle(y_mean[..., d])
-        dy = y - y_mean[..., None, :]
-        for d in angle_dims:
             dy[..., d] = wrap_angle(dy[..., d])
     else:
-        y_mean = np.tensordot(y, mean_weights, axes=([-2], [0]))
+        y_mean = mean_weights @ y
         dy = y - y_mean[..., None, :]
     if deviations is None:
-        deviations = points - np.tensordot(points, mean_weights, axes=([-2], [0]))[..., None, :]
+        deviations = points - (mean_weights @ points)[..., None, :]
     weighted_t = np.swapaxes(cov_weights[:, None] * dy, -1, -2)  # (..., m, p)
     cov = weighted_t @ dy
     cross = np.swapaxes(deviations, -1, -2) @ np.swapaxes(weighted_t, -1, -2)
-    return Moments(y_mean, _symmetrise(cov), cross)
+    return Moments(y_mean, _symmetrise(cov), cross, report or SqrtReport())
 
 
 class PointRule:
@@ -262,10 +267,15 @@ class PointRule:
         # the deviations from the input mean are the offsets themselves when the
         # weighted offsets cancel (symmetric rules); otherwise recompute them
         deviations = offsets if self.symmetric else None
-        moments = point_transform(
-            fn, mean[..., None, :] + offsets, wm, wc, angle_dims=angle_dims, deviations=deviations
+        return point_transform(
+            fn,
+            mean[..., None, :] + offsets,
+            wm,
+            wc,
+            angle_dims=angle_dims,
+            deviations=deviations,
+            report=report,
         )
-        return dataclasses.replace(moments, report=report)
 
     def stability_factor(self, n: int) -> float:
         """Sum of the absolute mean weights (the seed paper's Table 2)."""

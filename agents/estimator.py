@@ -1,0 +1,123 @@
+"""The estimator protocol every plug-in implements, and the estimate it reports."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["Estimator", "SLAMEstimate", "check_observation"]
+
+
+@dataclasses.dataclass(frozen=True)
+class SLAMEstimate:
+    """A snapshot of an estimator's belief.
+
+    Attributes
+    ----------
+    pose_mean : ndarray, shape (3,)
+        Weighted mean pose (x [m], y [m], circular mean heading [rad]).
+    pose_cov : ndarray, shape (3, 3)
+        Covariance of the particle cloud (mixture covariance, heading deviations wrapped).
+    landmark_ids : ndarray of int64, shape (K,)
+        Ids of the landmarks in the map.
+    landmark_means : ndarray, shape (K, 2)
+        Weighted mean position of each landmark [m].
+    landmark_covs : ndarray, shape (K, 2, 2)
+        Mixture covariance of each landmark over the particles [m^2].
+    particle_poses : ndarray, shape (N, 3)
+    weights : ndarray, shape (N,)
+        Normalised particle weights (sum 1).
+    """
+
+    pose_mean: np.ndarray
+    pose_cov: np.ndarray
+    landmark_ids: np.ndarray
+    landmark_means: np.ndarray
+    landmark_covs: np.ndarray
+    particle_poses: np.ndarray
+    weights: np.ndarray
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """What the project asks of an estimator (built in or a user's plug-in).
+
+    ``observe(obs)`` consumes one observation dict of ``slam_env``: it predicts
+    with ``obs["odometry"]`` over ``obs.get("dt")`` (the estimator's own dt when
+    absent) and, when ``obs["mask"]`` has a slot set, updates with the masked
+    ``landmark_ids``, ``ranges`` and ``bearings``.
+    """
+
+    def reset(self, initial_pose: np.ndarray, *, seed: int | None = None) -> None:
+        """Start from a known pose with an empty map."""
+        ...
+
+    def observe(self, obs: Mapping[str, Any]) -> None:
+        """Consume one observation dict (one control step, maybe a scan)."""
+        ...
+
+    def predict(self, control: np.ndarray, dt: float) -> None:
+        """Move with the odometry ``control`` over ``dt`` [s]."""
+        ...
+
+    def update(self, landmark_ids: np.ndarray, ranges: np.ndarray, bearings: np.ndarray) -> None:
+        """Incorporate one scan's measurements."""
+        ...
+
+    def estimate(self) -> SLAMEstimate:
+        """The current belief."""
+        ...
+
+    @property
+    def path(self) -> np.ndarray:
+        """Pose estimates after each observe/predict call, shape (T, 3)."""
+        ...
+
+
+_OBS_KEYS = ("odometry", "ranges", "bearings", "landmark_ids", "mask")
+
+
+def check_observation(obs: Mapping[str, Any]) -> tuple[np.ndarray, float | None, tuple | None]:
+    """Validate an observation dict and split it into (control, dt, scan or None).
+
+    Raises
+    ------
+    TypeError
+        If ``obs`` is not a mapping.
+    ValueError
+        For a missing key, a wrong shape, or a non-finite value; the message
+        names the key.
+    """
+    if not isinstance(obs, Mapping):
+        raise TypeError(f"obs must be a mapping of the env's observation keys, got {type(obs).__name__}")
+    missing = [k for k in _OBS_KEYS if k not in obs]
+    if missing:
+        raise ValueError(f"obs is missing key(s) {missing}; expected {list(_OBS_KEYS)} (and optionally 'dt')")
+    control = np.asarray(obs["odometry"], dtype=np.float64)
+    if control.shape != (2,) or not np.all(np.isfinite(control)):
+        raise ValueError(f"obs['odometry'] must be 2 finite numbers, got {obs['odometry']!r}")
+    dt = obs.get("dt")
+    if dt is not None:
+        dt = float(dt)
+        if not (np.isfinite(dt) and dt >= 0):
+            raise ValueError(f"obs['dt'] must be a finite duration >= 0 [s], got {obs['dt']!r}")
+    mask = np.asarray(obs["mask"])
+    shapes = {k: np.shape(obs[k]) for k in ("ranges", "bearings", "landmark_ids", "mask")}
+    if len(set(shapes.values())) != 1 or mask.ndim != 1:
+        raise ValueError(
+            f"obs arrays ranges, bearings, landmark_ids and mask must be 1-D of one length: {shapes}"
+        )
+    if not mask.any():
+        return control, dt, None
+    sel = mask.astype(bool)
+    ranges = np.asarray(obs["ranges"], dtype=np.float64)[sel]
+    bearings = np.asarray(obs["bearings"], dtype=np.float64)[sel]
+    ids = np.asarray(obs["landmark_ids"])[sel]
+    if not (np.all(np.isfinite(ranges)) and np.all(np.isfinite(bearings))):
+        raise ValueError("obs['ranges'] and obs['bearings'] must be finite in the masked slots")
+    if not np.issubdtype(ids.dtype, np.integer):
+        raise ValueError(f"obs['landmark_ids'] must be integers, got dtype {ids.dtype}")
+    return control, dt, (ids.astype(np.int64), ranges, bearings)

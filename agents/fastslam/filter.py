@@ -1,0 +1,468 @@
+"""One FastSLAM framework: the unified step of the seed paper (Eqs. 4-13) with a GWI rule per slot.
+
+Each particle carries a pose Gaussian N(s_i, P_i), a log-weight and a map of
+landmark Gaussians N(mu_ij, Sigma_ij). Per control step and per scan
+(REFERENCE.md section 3):
+
+1. proposal prediction (Eqs. 4-5): (s_i, P_i) <- GWI of f([s; u]) over
+   N([s_i; u], blockdiag(P_i, Q)), n = 5;
+2. proposal update (Eqs. 6-8), sequentially over the re-observed landmarks:
+   GWI of h([s; mu]) over N([s_i; mu_ij], blockdiag(P_i, Sigma_ij)), n = 5,
+   then the Kalman gain form (P_i is never inverted);
+3. weight (Eq. 9): the sum of log N(z; z_hat, P_zz) over the stages of step 2;
+   then s_i ~ N(s_i, P_i) and P_i = 0;
+4. landmark update (Eqs. 10-12): GWI of h(mu, s_i) over N(mu_ij, Sigma_ij), n = 2;
+5. landmark initialisation (Eq. 13): GWI of h^-1(z, s_i) over N(z, R), n = 2;
+6. resampling when N_eff falls below the threshold.
+
+With no proposal rules (FastSLAM 1.0) each particle samples its pose from the
+motion model with noisy controls, and the weight is the predictive likelihood
+of the landmark update, N(z; h(s_i, mu_ij), H Sigma H^T + R).
+
+Everything is vectorised over the particle axis; the only Python loop in a
+scan is over its measurements (the update is sequential).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from agents.estimator import SLAMEstimate, check_observation
+from agents.fastslam.particles import RESAMPLERS, ParticleSet, effective_sample_size
+from agents.gwi import GWIRule, Moments, psd_sqrt
+from agents.models import MotionModel, RangeBearingModel
+from slam_env.geometry import wrap_angle
+
+__all__ = ["SLOTS", "FastSLAM", "Plan"]
+
+#: The four rule slots of the unified step, and the sampling step (for repair counts).
+SLOTS = ("proposal_prediction", "proposal_update", "landmark_update", "landmark_init")
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """One GWI rule per slot of the unified FastSLAM step.
+
+    ``proposal_prediction`` and ``proposal_update`` are both None for FastSLAM
+    1.0 (sampling from the motion model), or both rules.
+    """
+
+    proposal_prediction: GWIRule | None
+    proposal_update: GWIRule | None
+    landmark_update: GWIRule
+    landmark_init: GWIRule
+
+    def __post_init__(self) -> None:
+        if (self.proposal_prediction is None) != (self.proposal_update is None):
+            raise ValueError("Plan: proposal_prediction and proposal_update must both be rules or both None")
+        if self.landmark_update is None or self.landmark_init is None:
+            raise ValueError("Plan: landmark_update and landmark_init need a rule")
+
+    @property
+    def samples_motion(self) -> bool:
+        """True for FastSLAM 1.0 (no proposal)."""
+        return self.proposal_prediction is None
+
+    def describe(self) -> dict[str, str]:
+        """Slot -> rule name."""
+        return {
+            slot: ("motion sampling" if rule is None else rule.name)
+            for slot, rule in zip(SLOTS, dataclasses.astuple(self), strict=True)
+        }
+
+
+def gaussian_loglik_2d(innovation: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """log N(innovation; 0, cov) for 2-D innovations (N, 2) and positive definite covs (N, 2, 2)."""
+    a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    det = a * d - b * b
+    x, y = innovation[:, 0], innovation[:, 1]
+    quad = (d * x * x - 2.0 * b * x * y + a * y * y) / det
+    return -0.5 * (quad + np.log(det)) - _LOG_2PI
+
+
+def gaussian_loglik(
+    x: np.ndarray, mean: np.ndarray, cov: np.ndarray, angle_dims: tuple[int, ...] = ()
+) -> np.ndarray:
+    """log N(x; mean, cov) for batches (N, n), (N, n, n) through a Cholesky factor."""
+    dev = x - mean
+    for d in angle_dims:
+        dev[:, d] = wrap_angle(dev[:, d])
+    low = np.linalg.cholesky(cov)
+    sol = np.linalg.solve(low, dev[..., None])[..., 0]
+    logdet = 2.0 * np.sum(np.log(np.diagonal(low, axis1=-2, axis2=-1)), axis=-1)
+    return -0.5 * (np.sum(sol * sol, axis=-1) + logdet + x.shape[-1] * _LOG_2PI)
+
+
+class FastSLAM:
+    """The unified FastSLAM filter (implements :class:`agents.Estimator`).
+
+    Parameters
+    ----------
+    plan : Plan
+        The GWI rule of each slot.
+    motion_model : MotionModel
+        f(pose, control, dt) with Jacobians (for linearization slots).
+    control_noise_cov : ndarray, shape (c, c)
+        Q, the odometry noise covariance.
+    measurement_noise_cov : ndarray, shape (2, 2)
+        R, the (range, bearing) noise covariance; must be positive definite.
+    dt : float
+        Default control period [s] (an observation's ``dt`` overrides it).
+    n_particles : int
+        N.
+    seed : int, optional
+        Seed of the filter's own generator (independent of the simulator's).
+    measurement_model : RangeBearingModel, optional
+    resampler : {"systematic", "stratified"}
+    resample_threshold : float
+        Resample when N_eff < resample_threshold * N (0.75; UFastSLAM uses 0.5).
+    exact_weight : bool
+        FastSLAM 2.0's reference-code weight, likelihood x prior / proposal
+        evaluated at the sampled pose, instead of Eq. 9's predictive likelihood.
+    landmark_capacity : int
+        Initial number of landmark slots (grows by doubling when needed).
+    name : str
+        Label used in reports.
+    """
+
+    def __init__(
+        self,
+        plan: Plan,
+        motion_model: MotionModel,
+        control_noise_cov: np.ndarray,
+        measurement_noise_cov: np.ndarray,
+        dt: float,
+        n_particles: int = 100,
+        seed: int | None = None,
+        *,
+        measurement_model: RangeBearingModel | None = None,
+        resampler: str = "systematic",
+        resample_threshold: float = 0.75,
+        exact_weight: bool = False,
+        landmark_capacity: int = 64,
+        name: str = "fastslam",
+    ) -> None:
+        if isinstance(n_particles, bool) or not isinstance(n_particles, (int, np.integer)):
+            raise TypeError(f"n_particles must be an int, got {n_particles!r}")
+        if n_particles < 1:
+            raise ValueError(f"n_particles must be >= 1, got {n_particles}")
+        if resampler not in RESAMPLERS:
+            raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {resampler!r}")
+        if not 0.0 <= resample_threshold <= 1.0:
+            raise ValueError(
+                f"resample_threshold must be in [0, 1] (a fraction of N), got {resample_threshold!r}"
+            )
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive duration [s], got {dt!r}")
+        self.control_noise_cov = _check_cov(control_noise_cov, "control_noise_cov", motion_model.control_dim)
+        self.measurement_noise_cov = _check_cov(measurement_noise_cov, "measurement_noise_cov", 2)
+        if np.linalg.eigvalsh(self.measurement_noise_cov).min() <= 0:
+            raise ValueError("measurement_noise_cov must be positive definite (every sigma > 0)")
+        if exact_weight and plan.samples_motion:
+            raise ValueError("exact_weight needs a proposal (it is FastSLAM 2.0's weight)")
+        self.plan = plan
+        self.motion_model = motion_model
+        self.measurement_model = measurement_model or RangeBearingModel()
+        self.dt = float(dt)
+        self.n_particles = int(n_particles)
+        self.resampler = resampler
+        self.resample_threshold = float(resample_threshold)
+        self.exact_weight = bool(exact_weight)
+        self.landmark_capacity = int(landmark_capacity)
+        self.name = name
+        self._seed = seed
+        self._control_sqrt = psd_sqrt(self.control_noise_cov, name="control_noise_cov")[0]
+        self.particles: ParticleSet | None = None
+
+    # ------------------------------------------------------------ protocol
+    def reset(self, initial_pose: np.ndarray, *, seed: int | None = None) -> None:
+        """Start all particles at ``initial_pose`` with zero covariance and an empty map.
+
+        ``seed`` reseeds the filter's generator; without it the first reset uses
+        the constructor's seed and later resets continue its stream.
+        """
+        pose = np.asarray(initial_pose, dtype=np.float64)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"initial_pose must be 3 finite numbers (x, y, heading), got {initial_pose!r}")
+        if seed is not None or not hasattr(self, "rng"):
+            self.rng = np.random.default_rng(self._seed if seed is None else seed)
+        self.particles = ParticleSet.start(self.n_particles, pose, self.landmark_capacity)
+        self._path = [pose.copy()]
+        self.resample_count = 0
+        self.ess_history: list[float] = []
+        self.repairs = dict.fromkeys((*SLOTS, "sampling"), 0)
+        self.worst_repair = dict.fromkeys((*SLOTS, "sampling"), 0.0)
+
+    def observe(self, obs: Mapping[str, Any]) -> None:
+        """One control step with ``obs["odometry"]``, then the scan if the mask has any slot set."""
+        self._require_reset()
+        control, dt, scan = check_observation(obs)
+        self.predict(control, self.dt if dt is None else dt, _record=scan is None)
+        if scan is not None:
+            self.update(*scan)
+
+    def predict(self, control: np.ndarray, dt: float, *, _record: bool = True) -> None:
+        """Propagate every particle with the odometry ``control`` over ``dt`` [s] (Eqs. 4-5)."""
+        ps = self._require_reset()
+        control = np.asarray(control, dtype=np.float64)
+        if control.shape != (self.motion_model.control_dim,) or not np.all(np.isfinite(control)):
+            raise ValueError(
+                f"control must be {self.motion_model.control_dim} finite numbers, got {control!r}"
+            )
+        if dt > 0:
+            if self.plan.samples_motion:
+                noisy = control + self.rng.standard_normal((ps.n, control.size)) @ self._control_sqrt.T
+                ps.poses = self.motion_model.step(ps.poses, noisy, dt)
+            else:
+                self._predict_proposal(ps, control, dt)
+        if _record:
+            self._path.append(ps.pose_mean())
+
+    def update(self, landmark_ids: np.ndarray, ranges: np.ndarray, bearings: np.ndarray) -> None:
+        """Incorporate one scan: proposal update, weight, sampling, landmark updates, resampling."""
+        ps = self._require_reset()
+        ids = np.asarray(landmark_ids, dtype=np.int64).reshape(-1)
+        z = np.stack(
+            [np.asarray(ranges, float).reshape(-1), np.asarray(bearings, float).reshape(-1)], axis=-1
+        )
+        if len(ids) != len(z):
+            raise ValueError(f"landmark_ids ({len(ids)}) and ranges/bearings ({len(z)}) differ in length")
+        if not np.all(np.isfinite(z)):
+            raise ValueError("ranges and bearings must be finite")
+        if np.any(ids < 0):
+            raise ValueError("landmark_ids must be >= 0 (known data association)")
+        if len(ids):
+            ps.ensure_capacity(int(ids.max()))
+            self._update_scan(ps, ids, z)
+        self._path.append(ps.pose_mean())
+
+    def estimate(self) -> SLAMEstimate:
+        """Weighted pose and map summary of the particle set."""
+        ps = self._require_reset()
+        w = ps.weights()
+        pose_mean, pose_cov = ps.pose_summary(w)
+        ids, means, covs = ps.landmark_summary(w)
+        return SLAMEstimate(pose_mean, pose_cov, ids, means, covs, ps.poses.copy(), w)
+
+    @property
+    def path(self) -> np.ndarray:
+        """Pose estimate after reset and after every control step, shape (T + 1, 3)."""
+        return np.asarray(self._path)
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Resampling count, N_eff at each scan, covariance repairs per slot."""
+        return {
+            "resample_count": self.resample_count,
+            "ess": list(self.ess_history),
+            "repairs": dict(self.repairs),
+            "worst_repair": dict(self.worst_repair),
+        }
+
+    # ----------------------------------------------------------- the steps
+    def _predict_proposal(self, ps: ParticleSet, control: np.ndarray, dt: float) -> None:
+        n, c = ps.n, control.size
+        mean = np.empty((n, 3 + c))
+        mean[:, :3] = ps.poses
+        mean[:, 3:] = control
+        cov = np.zeros((n, 3 + c, 3 + c))
+        cov[:, :3, :3] = ps.pose_covs
+        cov[:, 3:, 3:] = self.control_noise_cov
+        model = self.motion_model
+
+        def f(a: np.ndarray) -> np.ndarray:
+            return model.step(a[..., :3], a[..., 3:], dt)
+
+        def f_jacobian(a: np.ndarray) -> np.ndarray:
+            fs, fu = model.jacobians(a[..., :3], a[..., 3:], dt)
+            return np.concatenate([fs, fu], axis=-1)
+
+        out = self._transform("proposal_prediction", f, mean, cov, f_jacobian, (2,))
+        ps.poses, ps.pose_covs = out.mean, out.cov
+
+    def _update_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray) -> None:
+        model, r_cov = self.measurement_model, self.measurement_noise_cov
+        known = ps.seen[ids].copy()
+        # a landmark measured twice in one scan: the second measurement is an update
+        first = np.zeros(len(ids), dtype=bool)
+        first[np.unique(ids, return_index=True)[1]] = True
+        new = ~known & first
+        old = ~new
+        log_w = np.zeros(ps.n)
+        predicted = (ps.poses.copy(), ps.pose_covs.copy())
+        if not self.plan.samples_motion:
+            for k in np.flatnonzero(old & known):
+                log_w += self._proposal_update(ps, ids[k], z[k])
+            proposal = (ps.poses.copy(), ps.pose_covs.copy())
+            self._sample_poses(ps)
+            if self.exact_weight and (old & known).any():
+                log_w = self._exact_weight(ps, ids[old & known], z[old & known], predicted, proposal)
+        for k in np.flatnonzero(old & known):
+            log_w += self._landmark_update(ps, ids[k], z[k])
+        for k in np.flatnonzero(new):
+            self._landmark_init(ps, ids[k], z[k])
+        # measurements of a landmark first seen earlier in this same scan
+        for k in np.flatnonzero(old & ~known):
+            self._landmark_update(ps, ids[k], z[k])
+        ps.log_weights = ps.log_weights + log_w
+        if not np.all(np.isfinite(ps.log_weights)):
+            raise FloatingPointError(f"{self.name}: non-finite particle log-weights after a scan")
+        ps.log_weights -= ps.log_weights.max()  # keep them near 0; only differences matter
+        self._maybe_resample(ps)
+
+    def _proposal_update(self, ps: ParticleSet, landmark_id: int, z: np.ndarray) -> np.ndarray:
+        """Eqs. 6-8 for one re-observed landmark; returns its log-likelihood term of Eq. 9."""
+        n = ps.n
+        mean = np.empty((n, 5))
+        mean[:, :3] = ps.poses
+        mean[:, 3:] = ps.landmark_means[:, landmark_id]
+        cov = np.zeros((n, 5, 5))
+        cov[:, :3, :3] = ps.pose_covs
+        cov[:, 3:, 3:] = ps.landmark_covs[:, landmark_id]
+        model = self.measurement_model
+        out = self._transform(
+            "proposal_update", model.predict_joint, mean, cov, model.jacobian_joint, model.angle_dims
+        )
+        p_zz = out.cov + self.measurement_noise_cov
+        p_sz = out.cross[:, :3, :]  # (N, 3, 2)
+        innovation = self._innovation(z, out.mean)
+        gain = np.swapaxes(np.linalg.solve(p_zz, np.swapaxes(p_sz, -1, -2)), -1, -2)  # P_sz P_zz^-1
+        ps.poses = ps.poses + np.einsum("nij,nj->ni", gain, innovation)
+        ps.poses[:, 2] = wrap_angle(ps.poses[:, 2])
+        p = ps.pose_covs - gain @ np.swapaxes(p_sz, -1, -2)
+        ps.pose_covs = 0.5 * (p + np.swapaxes(p, -1, -2))
+        return gaussian_loglik_2d(innovation, p_zz)
+
+    def _sample_poses(self, ps: ParticleSet) -> None:
+        """s_i ~ N(s_i, P_i), then P_i = 0 (step 3)."""
+        sqrt_cov, report = psd_sqrt(ps.pose_covs, "repair", name="pose covariance")
+        self._count("sampling", report)
+        ps.poses = ps.poses + np.einsum("nij,nj->ni", sqrt_cov, self.rng.standard_normal((ps.n, 3)))
+        ps.poses[:, 2] = wrap_angle(ps.poses[:, 2])
+        ps.pose_covs = np.zeros_like(ps.pose_covs)
+
+    def _exact_weight(
+        self,
+        ps: ParticleSet,
+        ids: np.ndarray,
+        z: np.ndarray,
+        predicted: tuple[np.ndarray, np.ndarray],
+        proposal: tuple[np.ndarray, np.ndarray],
+    ) -> np.ndarray:
+        """log [ prod_j N(z_j; h(s, mu_j), Hm Sigma_j Hm^T + R) N(s; prior) / N(s; proposal) ] at the sample."""
+        model = self.measurement_model
+        log_w = np.zeros(ps.n)
+        for landmark_id, zk in zip(ids, z, strict=True):
+            mu, sigma = ps.landmark_means[:, landmark_id], ps.landmark_covs[:, landmark_id]
+            _, hm = model.jacobians(ps.poses, mu)
+            p_zz = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
+            log_w += gaussian_loglik_2d(self._innovation(zk, model.predict(ps.poses, mu)), p_zz)
+        try:
+            log_w += gaussian_loglik(ps.poses, *predicted, angle_dims=(2,))
+            log_w -= gaussian_loglik(ps.poses, *proposal, angle_dims=(2,))
+        except np.linalg.LinAlgError:
+            raise ValueError(
+                f"{self.name}: exact_weight needs a non-singular predicted pose covariance; "
+                "scans closer than two control steps apart make it singular"
+            ) from None
+        return log_w
+
+    def _landmark_update(self, ps: ParticleSet, landmark_id: int, z: np.ndarray) -> np.ndarray:
+        """Eqs. 10-12 with the sampled pose known; returns log N(z; z_hat, P_zz) (FastSLAM 1.0's weight)."""
+        model, poses = self.measurement_model, ps.poses
+
+        def h(mu: np.ndarray) -> np.ndarray:
+            return model.predict(_broadcast_like(poses, mu), mu)
+
+        def h_jacobian(mu: np.ndarray) -> np.ndarray:
+            return model.jacobians(poses, mu)[1]
+
+        mu, sigma = ps.landmark_means[:, landmark_id], ps.landmark_covs[:, landmark_id]
+        out = self._transform("landmark_update", h, mu, sigma, h_jacobian, model.angle_dims)
+        p_zz = out.cov + self.measurement_noise_cov
+        innovation = self._innovation(z, out.mean)
+        gain = np.swapaxes(np.linalg.solve(p_zz, np.swapaxes(out.cross, -1, -2)), -1, -2)
+        ps.landmark_means[:, landmark_id] = mu + np.einsum("nij,nj->ni", gain, innovation)
+        s = sigma - gain @ np.swapaxes(out.cross, -1, -2)
+        ps.landmark_covs[:, landmark_id] = 0.5 * (s + np.swapaxes(s, -1, -2))
+        return gaussian_loglik_2d(innovation, p_zz) if self.plan.samples_motion else np.zeros(ps.n)
+
+    def _landmark_init(self, ps: ParticleSet, landmark_id: int, z: np.ndarray) -> None:
+        """Eq. 13: the landmark Gaussian from N(z, R) through h^-1 at each particle's pose."""
+        model, poses = self.measurement_model, ps.poses
+
+        def h_inv(zz: np.ndarray) -> np.ndarray:
+            return model.inverse(zz, _broadcast_like(poses, zz))
+
+        def h_inv_jacobian(zz: np.ndarray) -> np.ndarray:
+            return model.inverse_jacobian(zz, poses)
+
+        mean = np.broadcast_to(z, (ps.n, 2))
+        cov = np.broadcast_to(self.measurement_noise_cov, (ps.n, 2, 2))
+        out = self._transform("landmark_init", h_inv, mean, cov, h_inv_jacobian, ())
+        ps.landmark_means[:, landmark_id] = out.mean
+        ps.landmark_covs[:, landmark_id] = out.cov
+        ps.seen[landmark_id] = True
+
+    def _maybe_resample(self, ps: ParticleSet) -> None:
+        w = ps.weights()
+        ess = effective_sample_size(w)
+        self.ess_history.append(ess)
+        if ess < self.resample_threshold * ps.n:
+            ps.take(RESAMPLERS[self.resampler](w, self.rng))
+            self.resample_count += 1
+
+    # ------------------------------------------------------------- helpers
+    def _transform(
+        self,
+        slot: str,
+        fn: Any,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        jacobian: Any,
+        angle_dims: tuple[int, ...],
+    ) -> Moments:
+        rule = getattr(self.plan, slot)
+        out = rule.transform(fn, mean, cov, jacobian=jacobian, angle_dims=angle_dims, policy="repair")
+        self._count(slot, out.report)
+        return out
+
+    def _count(self, slot: str, report: Any) -> None:
+        if report.repaired:
+            self.repairs[slot] += report.repaired
+            self.worst_repair[slot] = min(self.worst_repair[slot], report.most_negative)
+
+    def _innovation(self, z: np.ndarray, z_hat: np.ndarray) -> np.ndarray:
+        innovation = z - z_hat
+        for d in self.measurement_model.angle_dims:
+            innovation[:, d] = wrap_angle(innovation[:, d])
+        return innovation
+
+    def _require_reset(self) -> ParticleSet:
+        if self.particles is None:
+            raise RuntimeError(f"{self.name}: call reset(initial_pose) before observe/predict/update")
+        return self.particles
+
+    def __repr__(self) -> str:
+        return f"FastSLAM(name={self.name!r}, n_particles={self.n_particles}, plan={self.plan.describe()})"
+
+
+def _broadcast_like(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Poses (N, 3) shaped to broadcast against points (N, ..., d) of a rule."""
+    return poses.reshape(poses.shape[0], *([1] * (points.ndim - 2)), 3)
+
+
+def _check_cov(cov: np.ndarray, name: str, dim: int) -> np.ndarray:
+    arr = np.asarray(cov, dtype=np.float64)
+    if arr.shape != (dim, dim):
+        raise ValueError(f"{name} must have shape ({dim}, {dim}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T):
+        raise ValueError(f"{name} must be finite and symmetric")
+    if np.linalg.eigvalsh(arr).min() < -1e-12 * max(1.0, np.abs(arr).max()):
+        raise ValueError(f"{name} must be positive semi-definite")
+    return arr

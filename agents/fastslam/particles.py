@@ -1,0 +1,170 @@
+"""The particle state as arrays with the particle axis first, resampling, and weighted summaries."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from slam_env.geometry import wrap_angle
+
+__all__ = [
+    "RESAMPLERS",
+    "ParticleSet",
+    "effective_sample_size",
+    "normalise_log_weights",
+    "stratified_resample",
+    "systematic_resample",
+]
+
+
+@dataclasses.dataclass
+class ParticleSet:
+    """N particles, each a pose Gaussian and a map of M landmark Gaussians.
+
+    Attributes
+    ----------
+    poses : ndarray, shape (N, 3)
+        Pose means s_i (x [m], y [m], heading [rad]).
+    pose_covs : ndarray, shape (N, 3, 3)
+        Pose covariances P_i; zero right after sampling.
+    log_weights : ndarray, shape (N,)
+        Unnormalised log-weights.
+    landmark_means : ndarray, shape (N, M, 2)
+    landmark_covs : ndarray, shape (N, M, 2, 2)
+    seen : ndarray of bool, shape (M,)
+        Which landmark ids have been initialised (known association: the same
+        for every particle).
+    """
+
+    poses: np.ndarray
+    pose_covs: np.ndarray
+    log_weights: np.ndarray
+    landmark_means: np.ndarray
+    landmark_covs: np.ndarray
+    seen: np.ndarray
+
+    @classmethod
+    def start(cls, n: int, pose: np.ndarray, capacity: int) -> ParticleSet:
+        """Every particle at ``pose`` with zero covariance, equal weights and an empty map."""
+        return cls(
+            poses=np.tile(np.asarray(pose, dtype=np.float64), (n, 1)),
+            pose_covs=np.zeros((n, 3, 3)),
+            log_weights=np.zeros(n),
+            landmark_means=np.zeros((n, capacity, 2)),
+            landmark_covs=np.zeros((n, capacity, 2, 2)),
+            seen=np.zeros(capacity, dtype=bool),
+        )
+
+    @property
+    def n(self) -> int:
+        """Number of particles N."""
+        return len(self.poses)
+
+    @property
+    def capacity(self) -> int:
+        """Number of landmark slots M."""
+        return self.seen.shape[0]
+
+    def ensure_capacity(self, landmark_id: int) -> None:
+        """Grow the landmark arrays (doubling) so that ``landmark_id`` has a slot."""
+        if landmark_id < self.capacity:
+            return
+        new = max(2 * self.capacity, landmark_id + 1, 8)
+        grow = new - self.capacity
+        self.landmark_means = np.concatenate([self.landmark_means, np.zeros((self.n, grow, 2))], axis=1)
+        self.landmark_covs = np.concatenate([self.landmark_covs, np.zeros((self.n, grow, 2, 2))], axis=1)
+        self.seen = np.concatenate([self.seen, np.zeros(grow, dtype=bool)])
+
+    def weights(self) -> np.ndarray:
+        """Normalised weights, shape (N,)."""
+        return normalise_log_weights(self.log_weights)
+
+    def take(self, indices: np.ndarray) -> None:
+        """Replace the particles by copies of ``particles[indices]`` and reset the weights.
+
+        Fancy indexing copies every array, so no two particles share memory.
+        """
+        self.poses = self.poses[indices]
+        self.pose_covs = self.pose_covs[indices]
+        self.landmark_means = self.landmark_means[indices]
+        self.landmark_covs = self.landmark_covs[indices]
+        self.log_weights = np.zeros(len(indices))
+
+    def pose_mean(self, weights: np.ndarray | None = None) -> np.ndarray:
+        """Weighted mean pose (3,): (x, y) and the circular mean heading."""
+        w = self.weights() if weights is None else weights
+        mean = np.empty(3)
+        mean[:2] = w @ self.poses[:, :2]
+        heading = self.poses[:, 2]
+        mean[2] = np.arctan2(w @ np.sin(heading), w @ np.cos(heading))
+        return mean
+
+    def pose_summary(self, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Weighted mean pose (3,) with the circular mean heading, and the mixture covariance (3, 3)."""
+        w = self.weights() if weights is None else weights
+        mean = self.pose_mean(w)
+        dev = self.poses - mean
+        dev[:, 2] = wrap_angle(dev[:, 2])
+        cov = (w[:, None] * dev).T @ dev + np.tensordot(w, self.pose_covs, axes=1)
+        return mean, 0.5 * (cov + cov.T)
+
+    def landmark_summary(
+        self, weights: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ids (K,), weighted means (K, 2) and mixture covariances (K, 2, 2) of the seen landmarks."""
+        w = self.weights() if weights is None else weights
+        ids = np.flatnonzero(self.seen)
+        means = self.landmark_means[:, ids]  # (N, K, 2)
+        mean = np.tensordot(w, means, axes=1)  # (K, 2)
+        dev = means - mean
+        spread = dev[..., :, None] * dev[..., None, :] + self.landmark_covs[:, ids]  # (N, K, 2, 2)
+        cov = np.tensordot(w, spread, axes=1)
+        return ids, mean, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+
+def normalise_log_weights(log_weights: np.ndarray) -> np.ndarray:
+    """exp(log w - logsumexp(log w)): normalised weights without overflow or underflow to all-zero.
+
+    Raises
+    ------
+    FloatingPointError
+        If no log-weight is finite (the filter has diverged).
+    """
+    top = np.max(log_weights)
+    if not np.isfinite(top):
+        raise FloatingPointError(f"particle log-weights are not finite (max {top}); the filter diverged")
+    w = np.exp(log_weights - top)
+    return w / w.sum()
+
+
+def effective_sample_size(weights: np.ndarray) -> float:
+    """N_eff = 1 / sum w_i^2 for normalised weights."""
+    return float(1.0 / np.dot(weights, weights))
+
+
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Indices drawn by systematic resampling: one uniform offset, N evenly spaced pointers."""
+    n = len(weights)
+    positions = (rng.random() + np.arange(n)) / n
+    return _indices(weights, positions)
+
+
+def stratified_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Indices drawn by stratified resampling: one uniform pointer in each of N strata."""
+    n = len(weights)
+    positions = (rng.random(n) + np.arange(n)) / n
+    return _indices(weights, positions)
+
+
+def _indices(weights: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    cumulative = np.cumsum(weights)
+    cumulative[-1] = 1.0  # guard against round-off leaving the last pointer uncovered
+    return np.searchsorted(cumulative, positions, side="right").astype(np.int64)
+
+
+RESAMPLERS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] = {
+    "systematic": systematic_resample,
+    "stratified": stratified_resample,
+}

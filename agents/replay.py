@@ -1,0 +1,160 @@
+"""Run an estimator over a recorded episode and measure it (REFERENCE.md section 5)."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from agents.estimator import Estimator
+from slam_env.log import EpisodeLog
+
+__all__ = ["RunResult", "replay"]
+
+
+@dataclasses.dataclass(frozen=True)
+class RunResult:
+    """What one estimator did on one episode.
+
+    Attributes
+    ----------
+    times : ndarray, shape (T,)
+        Time stamps of the steps [s].
+    path : ndarray, shape (T, 3)
+        Estimated pose after each step.
+    landmarks : ndarray, shape (M, 2)
+        Final estimated landmark positions by id; NaN for landmarks never seen.
+    position_error : ndarray, shape (T,)
+        ||(x, y)_est - (x, y)_true|| at each step [m] (NaN where there is no truth).
+    landmark_error : ndarray, shape (T,)
+        Mean over the landmarks mapped so far of ||mu_est - mu_true|| [m]; NaN
+        before the first scan; held between scans (the map only changes at scans).
+    nees : ndarray, shape (S,)
+        Pose NEES e^T P^-1 e after each scan (P: the estimate's pose covariance,
+        through a pseudo-inverse; the heading error wrapped).
+    nees_times : ndarray, shape (S,)
+        Time of each NEES value [s].
+    wall_time_s : float
+        Wall time of the replay [s].
+    diagnostics : dict
+        The estimator's ``diagnostics()`` when it has one (resampling count,
+        N_eff per scan, covariance repairs per slot).
+    """
+
+    times: np.ndarray
+    path: np.ndarray
+    landmarks: np.ndarray
+    position_error: np.ndarray
+    landmark_error: np.ndarray
+    nees: np.ndarray
+    nees_times: np.ndarray
+    wall_time_s: float
+    diagnostics: dict[str, Any]
+
+    @property
+    def position_error_mean(self) -> float:
+        """Time-averaged position error norm [m]."""
+        return float(np.nanmean(self.position_error))
+
+    @property
+    def position_rmse(self) -> float:
+        """Time-averaged position RMSE sqrt(mean ||e||^2) [m]."""
+        return float(np.sqrt(np.nanmean(self.position_error**2)))
+
+    @property
+    def final_position_error(self) -> float:
+        """Position error at the last step [m]."""
+        return float(self.position_error[-1])
+
+    @property
+    def landmark_error_mean(self) -> float:
+        """Time-averaged landmark error norm (from the first scan on) [m]."""
+        return float(np.nanmean(self.landmark_error))
+
+    @property
+    def final_landmark_error(self) -> float:
+        """Landmark error at the last step [m]."""
+        return float(self.landmark_error[-1])
+
+    @property
+    def nees_mean(self) -> float:
+        """Mean pose NEES over the scans (3 for a consistent filter)."""
+        return float(np.nanmean(self.nees)) if len(self.nees) else float("nan")
+
+
+def _pose_nees(error: np.ndarray, cov: np.ndarray) -> float:
+    return float(error @ np.linalg.pinv(cov, hermitian=True) @ error)
+
+
+def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) -> RunResult:
+    """Feed every step of ``log`` to ``estimator`` and measure it against the log's truth.
+
+    Parameters
+    ----------
+    estimator : Estimator
+        Any object with the protocol; it is reset at ``log.initial_pose``.
+    log : EpisodeLog
+    seed : int, optional
+        Passed to ``estimator.reset``.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    FloatingPointError
+        If the estimate becomes non-finite (the estimator diverged).
+    """
+    from slam_env.geometry import wrap_angle
+
+    true_lms = log.true_landmarks
+    t = log.n_steps
+    landmark_error = np.full(t, np.nan)
+    nees, nees_times = [], []
+    scan_steps = set(log.scan_steps.tolist())
+    start = time.perf_counter()
+    estimator.reset(log.initial_pose.copy(), seed=seed)
+    current = np.nan
+    for k, obs in enumerate(log.observations()):
+        estimator.observe(obs)
+        if k in scan_steps:
+            est = estimator.estimate()
+            if not np.all(np.isfinite(est.pose_mean)):
+                raise FloatingPointError(f"the pose estimate became non-finite at step {k}")
+            ids = np.asarray(est.landmark_ids)
+            known = ids[ids < len(true_lms)]
+            if len(known) and len(true_lms):
+                sel = ids < len(true_lms)
+                current = float(np.mean(np.linalg.norm(est.landmark_means[sel] - true_lms[known], axis=1)))
+            truth = log.true_poses[k]
+            if np.all(np.isfinite(truth)):
+                e = est.pose_mean - truth
+                e[2] = wrap_angle(e[2])
+                nees.append(_pose_nees(e, est.pose_cov))
+                nees_times.append(log.times[k])
+        landmark_error[k] = current
+    wall = time.perf_counter() - start
+    path = np.asarray(estimator.path)[-t:]
+    if not np.all(np.isfinite(path)):
+        raise FloatingPointError("the estimated path has non-finite values")
+    est = estimator.estimate()
+    landmarks = np.full((len(true_lms), 2), np.nan)
+    ids = np.asarray(est.landmark_ids)
+    sel = ids < len(true_lms)
+    landmarks[ids[sel]] = est.landmark_means[sel]
+    position_error = np.linalg.norm(path[:, :2] - log.true_poses[:, :2], axis=1)
+    diagnostics = estimator.diagnostics() if hasattr(estimator, "diagnostics") else {}
+    return RunResult(
+        times=log.times.copy(),
+        path=path,
+        landmarks=landmarks,
+        position_error=position_error,
+        landmark_error=landmark_error,
+        nees=np.asarray(nees),
+        nees_times=np.asarray(nees_times),
+        wall_time_s=wall,
+        diagnostics=diagnostics,
+    )
