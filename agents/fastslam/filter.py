@@ -286,7 +286,6 @@ class FastSLAM:
         ps.poses, ps.pose_covs = out.mean, out.cov
 
     def _update_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray) -> None:
-        model, r_cov = self.measurement_model, self.measurement_noise_cov
         known = ps.seen[ids].copy()
         # a landmark measured twice in one scan: the second measurement is an update
         first = np.zeros(len(ids), dtype=bool)
@@ -354,7 +353,7 @@ class FastSLAM:
         predicted: tuple[np.ndarray, np.ndarray],
         proposal: tuple[np.ndarray, np.ndarray],
     ) -> np.ndarray:
-        """log [ prod_j N(z_j; h(s, mu_j), Hm Sigma_j Hm^T + R) N(s; prior) / N(s; proposal) ] at the sample."""
+        """log [prod_j N(z_j; h(s, mu_j), Hm Sigma_j Hm^T + R) N(s; prior) / N(s; proposal)] at the sample."""
         model = self.measurement_model
         log_w = np.zeros(ps.n)
         for landmark_id, zk in zip(ids, z, strict=True):

@@ -136,9 +136,8 @@ def make(
     plan_keys = _PLAN_OPTIONS.get(name, set())
     unknown = sorted(set(options) - _FILTER_OPTIONS - plan_keys)
     if unknown:
-        raise ValueError(
-            f"unknown option(s) {unknown} for {name!r}; valid options are {sorted(_FILTER_OPTIONS | plan_keys)}"
-        )
+        valid = sorted(_FILTER_OPTIONS | plan_keys)
+        raise ValueError(f"unknown option(s) {unknown} for {name!r}; valid options are {valid}")
     plan = PRESETS[name](**{k: options.pop(k) for k in plan_keys if k in options})
     settings: dict[str, Any] = {}
     if env is not None:
