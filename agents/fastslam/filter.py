@@ -72,8 +72,8 @@ class Plan:
     def describe(self) -> dict[str, str]:
         """Slot -> rule name."""
         return {
-            slot: ("motion sampling" if rule is None else rule.name)
-            for slot, rule in zip(SLOTS, dataclasses.astuple(self), strict=True)
+            slot: ("motion sampling" if getattr(self, slot) is None else getattr(self, slot).name)
+            for slot in SLOTS
         }
 
 
@@ -179,6 +179,8 @@ class FastSLAM:
         self._seed = seed
         self._control_sqrt = psd_sqrt(self.control_noise_cov, name="control_noise_cov")[0]
         self.particles: ParticleSet | None = None
+        #: (means (N, 3), covariances (N, 3, 3)) of the last scan's proposal, before sampling.
+        self.last_proposal: tuple[np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------ protocol
     def reset(self, initial_pose: np.ndarray, *, seed: int | None = None) -> None:
@@ -298,6 +300,7 @@ class FastSLAM:
             for k in np.flatnonzero(old & known):
                 log_w += self._proposal_update(ps, ids[k], z[k])
             proposal = (ps.poses.copy(), ps.pose_covs.copy())
+            self.last_proposal = proposal
             self._sample_poses(ps)
             if self.exact_weight and (old & known).any():
                 log_w = self._exact_weight(ps, ids[old & known], z[old & known], predicted, proposal)
