@@ -107,9 +107,7 @@ def check_observation(obs: Mapping[str, Any]) -> tuple[np.ndarray, float | None,
     mask = np.asarray(obs["mask"])
     shapes = {k: np.shape(obs[k]) for k in ("ranges", "bearings", "landmark_ids", "mask")}
     if len(set(shapes.values())) != 1 or mask.ndim != 1:
-        raise ValueError(
-            f"obs arrays ranges, bearings, landmark_ids and mask must be 1-D of one length: {shapes}"
-        )
+        raise ValueError(f"obs arrays ranges, bearings, landmark_ids and mask must be 1-D of one length: {shapes}")
     if not mask.any():
         return control, dt, None
     sel = mask.astype(bool)

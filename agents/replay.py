@@ -32,8 +32,10 @@ class RunResult:
         Mean over the landmarks mapped so far of ||mu_est - mu_true|| [m]; NaN
         before the first scan; held between scans (the map only changes at scans).
     nees : ndarray, shape (S,)
-        Pose NEES e^T P^-1 e after each scan (P: the estimate's pose covariance,
-        through a pseudo-inverse; the heading error wrapped).
+        Pose NEES e^T P^-1 e one step before each scan (P: the estimate's pose
+        covariance, through a pseudo-inverse; the heading error wrapped). It is
+        taken before rather than right after a scan because sampling zeroes the
+        particles' own pose covariances, and a depleted cloud is then degenerate.
     nees_times : ndarray, shape (S,)
         Time of each NEES value [s].
     wall_time_s : float
@@ -85,7 +87,12 @@ class RunResult:
 
 
 def _pose_nees(error: np.ndarray, cov: np.ndarray) -> float:
-    return float(error @ np.linalg.pinv(cov, hermitian=True) @ error)
+    """e^T P^+ e through the eigendecomposition (P may be singular: directions
+    with no spread are left out, as a pseudo-inverse does)."""
+    values, vectors = np.linalg.eigh(cov)
+    keep = values > 1e-12 * max(values[-1], 1e-300)
+    projected = vectors.T @ error
+    return float(np.sum(projected[keep] ** 2 / values[keep]))
 
 
 def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) -> RunResult:
@@ -115,6 +122,7 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
     landmark_error = np.full(t, np.nan)
     nees, nees_times = [], []
     scan_steps = set(log.scan_steps.tolist())
+    nees_steps = {k - 1 for k in scan_steps if k > 0}
     start = time.perf_counter()
     estimator.reset(log.initial_pose.copy(), seed=seed)
     current = np.nan
@@ -125,16 +133,16 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
             if not np.all(np.isfinite(est.pose_mean)):
                 raise FloatingPointError(f"the pose estimate became non-finite at step {k}")
             ids = np.asarray(est.landmark_ids)
-            known = ids[ids < len(true_lms)]
-            if len(known) and len(true_lms):
-                sel = ids < len(true_lms)
-                current = float(np.mean(np.linalg.norm(est.landmark_means[sel] - true_lms[known], axis=1)))
-            truth = log.true_poses[k]
-            if np.all(np.isfinite(truth)):
-                e = est.pose_mean - truth
-                e[2] = wrap_angle(e[2])
-                nees.append(_pose_nees(e, est.pose_cov))
-                nees_times.append(log.times[k])
+            sel = ids < len(true_lms)
+            if sel.any():
+                errors = np.linalg.norm(est.landmark_means[sel] - true_lms[ids[sel]], axis=1)
+                current = float(np.mean(errors))
+        if k in nees_steps and np.all(np.isfinite(log.true_poses[k])):
+            est = estimator.estimate()
+            e = est.pose_mean - log.true_poses[k]
+            e[2] = wrap_angle(e[2])
+            nees.append(_pose_nees(e, est.pose_cov))
+            nees_times.append(log.times[k])
         landmark_error[k] = current
     wall = time.perf_counter() - start
     path = np.asarray(estimator.path)[-t:]

@@ -75,5 +75,6 @@ if __name__ == "__main__":
         for name, s in per.items():
             print(
                 f"{noise:6s} {name:10s} {s['position_error_mean']:9.3f} {s['position_error_max']:8.3f} "
-                f"{s['final_landmark_error_mean']:8.3f} {s['final_landmark_error_max']:7.3f} {s['wall_time_s_mean']:7.2f}"
+                f"{s['final_landmark_error_mean']:8.3f} {s['final_landmark_error_max']:7.3f} "
+                f"{s['wall_time_s_mean']:7.2f}"
             )

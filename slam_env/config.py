@@ -56,9 +56,7 @@ class _Config:
             return value
         if isinstance(value, Mapping):
             return cls.from_dict(value)
-        raise TypeError(
-            f"{argument} must be a {cls.__name__} or a mapping of its fields, got {type(value).__name__}"
-        )
+        raise TypeError(f"{argument} must be a {cls.__name__} or a mapping of its fields, got {type(value).__name__}")
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain dict (JSON-serialisable)."""
@@ -117,9 +115,7 @@ class VehicleConfig(_Config):
         if self.length < self.wheelbase:
             raise ValueError(f"VehicleConfig.length ({self.length}) must be >= wheelbase ({self.wheelbase})")
         if self.speed > self.max_speed:
-            raise ValueError(
-                f"VehicleConfig.speed ({self.speed}) must not exceed max_speed ({self.max_speed})"
-            )
+            raise ValueError(f"VehicleConfig.speed ({self.speed}) must not exceed max_speed ({self.max_speed})")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,9 +181,7 @@ class NoiseConfig(_Config):
         try:
             return NOISE_PRESETS[name]
         except (KeyError, TypeError):
-            raise ValueError(
-                f"noise preset {name!r} is unknown; valid presets are {sorted(NOISE_PRESETS)}"
-            ) from None
+            raise ValueError(f"noise preset {name!r} is unknown; valid presets are {sorted(NOISE_PRESETS)}") from None
 
     @property
     def control_noise_cov(self) -> np.ndarray:

@@ -137,9 +137,7 @@ class LandmarkSLAMEnv(gym.Env):
         self._route = Route(self.scenario.waypoints, loops)
         self.loops = self._route.loops
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
-            )
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         self.render_size = int(render_size)
         if max_episode_steps is None:

@@ -107,12 +107,8 @@ class EpisodeLog:
         }
         for name, shape in checks.items():
             if np.shape(getattr(self, name)) != shape:
-                raise ValueError(
-                    f"EpisodeLog.{name} must have shape {shape}, got {np.shape(getattr(self, name))}"
-                )
-        if len(self.scan_offsets) and (
-            self.scan_offsets[0] != 0 or self.scan_offsets[-1] != len(self.scan_ids)
-        ):
+                raise ValueError(f"EpisodeLog.{name} must have shape {shape}, got {np.shape(getattr(self, name))}")
+        if len(self.scan_offsets) and (self.scan_offsets[0] != 0 or self.scan_offsets[-1] != len(self.scan_ids)):
             raise ValueError("EpisodeLog.scan_offsets must start at 0 and end at len(scan_ids)")
         if np.any(np.diff(self.scan_offsets) < 0):
             raise ValueError("EpisodeLog.scan_offsets must be non-decreasing")

@@ -56,9 +56,7 @@ class Scenario:
                 ok = arr.ndim == 1 + len(shape_tail) and arr.shape[1:] == shape_tail
                 ok = ok and arr.shape[0] >= min_rows
             if not ok:
-                want = (
-                    "(3,)" if key == "start_pose" else f"(n >= {min_rows}, {', '.join(map(str, shape_tail))})"
-                )
+                want = "(3,)" if key == "start_pose" else f"(n >= {min_rows}, {', '.join(map(str, shape_tail))})"
                 raise ValueError(f"scenario {self.name!r}: {key} must have shape {want}, got {arr.shape}")
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"scenario {self.name!r}: {key} must be finite")

@@ -59,8 +59,7 @@ def visible_landmarks(
     if space is not None and ids.size and len(space.static_body.shapes):
         start = (float(pose[0]), float(pose[1]))
         clear = [
-            space.segment_query_first(start, (float(x), float(y)), 0.0, _WALL_RAYS) is None
-            for x, y in landmarks[ids]
+            space.segment_query_first(start, (float(x), float(y)), 0.0, _WALL_RAYS) is None for x, y in landmarks[ids]
         ]
         ids = ids[np.asarray(clear, dtype=bool)]
     return ids.astype(np.int64), np.sqrt(dist2[ids]), bearing[ids]

@@ -84,9 +84,7 @@ class PymunkCar:
         self.body.angle = float(pose[2])
         overhang = 0.5 * (config.length - config.wheelbase)
         rear, front, half_width = -config.wheelbase - overhang, overhang, 0.5 * config.width
-        self.outline = np.array(
-            [[rear, -half_width], [front, -half_width], [front, half_width], [rear, half_width]]
-        )
+        self.outline = np.array([[rear, -half_width], [front, -half_width], [front, half_width], [rear, half_width]])
         self.shape = pymunk.Poly(self.body, [tuple(p) for p in self.outline])
         self.shape.filter = pymunk.ShapeFilter(categories=CAR_CATEGORY, mask=WALL_CATEGORY)
         self.shape.friction = 0.0
@@ -109,9 +107,7 @@ class PymunkCar:
             if into > 0.0:
                 vx, vy = vx - into * nx, vy - into * ny
         self.body.velocity = (vx, vy)
-        self.body.angular_velocity = (
-            0.0 if self._contacts else speed * math.sin(steer) / self.config.wheelbase
-        )
+        self.body.angular_velocity = 0.0 if self._contacts else speed * math.sin(steer) / self.config.wheelbase
 
     def _collect_normal(self, arbiter: pymunk.Arbiter) -> None:
         # the arbiter's normal points from its first shape to its second

@@ -72,8 +72,7 @@ class Plan:
     def describe(self) -> dict[str, str]:
         """Slot -> rule name."""
         return {
-            slot: ("motion sampling" if getattr(self, slot) is None else getattr(self, slot).name)
-            for slot in SLOTS
+            slot: ("motion sampling" if getattr(self, slot) is None else getattr(self, slot).name) for slot in SLOTS
         }
 
 
@@ -86,9 +85,17 @@ def gaussian_loglik_2d(innovation: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return -0.5 * (quad + np.log(det)) - _LOG_2PI
 
 
-def gaussian_loglik(
-    x: np.ndarray, mean: np.ndarray, cov: np.ndarray, angle_dims: tuple[int, ...] = ()
-) -> np.ndarray:
+def inverse_2x2(cov: np.ndarray) -> np.ndarray:
+    """Inverse of innovation covariances (N, 2, 2). They include R, which is
+    positive definite, so they are never singular."""
+    a, b, c, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 0], cov[:, 1, 1]
+    det = a * d - b * c
+    out = np.empty_like(cov)
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = d / det, -b / det, -c / det, a / det
+    return out
+
+
+def gaussian_loglik(x: np.ndarray, mean: np.ndarray, cov: np.ndarray, angle_dims: tuple[int, ...] = ()) -> np.ndarray:
     """log N(x; mean, cov) for batches (N, n), (N, n, n) through a Cholesky factor."""
     dev = x - mean
     for d in angle_dims:
@@ -155,9 +162,7 @@ class FastSLAM:
         if resampler not in RESAMPLERS:
             raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {resampler!r}")
         if not 0.0 <= resample_threshold <= 1.0:
-            raise ValueError(
-                f"resample_threshold must be in [0, 1] (a fraction of N), got {resample_threshold!r}"
-            )
+            raise ValueError(f"resample_threshold must be in [0, 1] (a fraction of N), got {resample_threshold!r}")
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive duration [s], got {dt!r}")
         self.control_noise_cov = _check_cov(control_noise_cov, "control_noise_cov", motion_model.control_dim)
@@ -214,9 +219,7 @@ class FastSLAM:
         ps = self._require_reset()
         control = np.asarray(control, dtype=np.float64)
         if control.shape != (self.motion_model.control_dim,) or not np.all(np.isfinite(control)):
-            raise ValueError(
-                f"control must be {self.motion_model.control_dim} finite numbers, got {control!r}"
-            )
+            raise ValueError(f"control must be {self.motion_model.control_dim} finite numbers, got {control!r}")
         if dt > 0:
             if self.plan.samples_motion:
                 noisy = control + self.rng.standard_normal((ps.n, control.size)) @ self._control_sqrt.T
@@ -230,9 +233,7 @@ class FastSLAM:
         """Incorporate one scan: proposal update, weight, sampling, landmark updates, resampling."""
         ps = self._require_reset()
         ids = np.asarray(landmark_ids, dtype=np.int64).reshape(-1)
-        z = np.stack(
-            [np.asarray(ranges, float).reshape(-1), np.asarray(bearings, float).reshape(-1)], axis=-1
-        )
+        z = np.stack([np.asarray(ranges, float).reshape(-1), np.asarray(bearings, float).reshape(-1)], axis=-1)
         if len(ids) != len(z):
             raise ValueError(f"landmark_ids ({len(ids)}) and ranges/bearings ({len(z)}) differ in length")
         if not np.all(np.isfinite(z)):
@@ -327,13 +328,11 @@ class FastSLAM:
         cov[:, :3, :3] = ps.pose_covs
         cov[:, 3:, 3:] = ps.landmark_covs[:, landmark_id]
         model = self.measurement_model
-        out = self._transform(
-            "proposal_update", model.predict_joint, mean, cov, model.jacobian_joint, model.angle_dims
-        )
+        out = self._transform("proposal_update", model.predict_joint, mean, cov, model.jacobian_joint, model.angle_dims)
         p_zz = out.cov + self.measurement_noise_cov
         p_sz = out.cross[:, :3, :]  # (N, 3, 2)
         innovation = self._innovation(z, out.mean)
-        gain = np.swapaxes(np.linalg.solve(p_zz, np.swapaxes(p_sz, -1, -2)), -1, -2)  # P_sz P_zz^-1
+        gain = p_sz @ inverse_2x2(p_zz)
         ps.poses = ps.poses + np.einsum("nij,nj->ni", gain, innovation)
         ps.poses[:, 2] = wrap_angle(ps.poses[:, 2])
         p = ps.pose_covs - gain @ np.swapaxes(p_sz, -1, -2)
@@ -388,7 +387,7 @@ class FastSLAM:
         out = self._transform("landmark_update", h, mu, sigma, h_jacobian, model.angle_dims)
         p_zz = out.cov + self.measurement_noise_cov
         innovation = self._innovation(z, out.mean)
-        gain = np.swapaxes(np.linalg.solve(p_zz, np.swapaxes(out.cross, -1, -2)), -1, -2)
+        gain = out.cross @ inverse_2x2(p_zz)
         ps.landmark_means[:, landmark_id] = mu + np.einsum("nij,nj->ni", gain, innovation)
         s = sigma - gain @ np.swapaxes(out.cross, -1, -2)
         ps.landmark_covs[:, landmark_id] = 0.5 * (s + np.swapaxes(s, -1, -2))

@@ -110,9 +110,7 @@ class ParticleSet:
         cov = (w[:, None] * dev).T @ dev + np.tensordot(w, self.pose_covs, axes=1)
         return mean, 0.5 * (cov + cov.T)
 
-    def landmark_summary(
-        self, weights: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def landmark_summary(self, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ids (K,), weighted means (K, 2) and mixture covariances (K, 2, 2) of the seen landmarks."""
         w = self.weights() if weights is None else weights
         ids = np.flatnonzero(self.seen)

@@ -150,9 +150,7 @@ def make(
             "landmark_capacity": max(env.unwrapped.scenario.n_landmarks, 1),
         }
     settings.update(options)
-    missing = [
-        k for k in ("motion_model", "control_noise_cov", "measurement_noise_cov", "dt") if k not in settings
-    ]
+    missing = [k for k in ("motion_model", "control_noise_cov", "measurement_noise_cov", "dt") if k not in settings]
     if missing:
         raise ValueError(f"make({name!r}) without env= needs {missing}")
     return FastSLAM(plan, n_particles=n_particles, seed=seed, name=name, **settings)

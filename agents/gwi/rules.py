@@ -312,9 +312,7 @@ class UnscentedTransform(PointRule):
         self.name = (
             "unscented"
             if (alpha, beta, kappa) == (1.0, 0.0, None)
-            else (
-                f"unscented(alpha={alpha:g}, beta={beta:g}, kappa={'3-n' if kappa is None else f'{kappa:g}'})"
-            )
+            else (f"unscented(alpha={alpha:g}, beta={beta:g}, kappa={'3-n' if kappa is None else f'{kappa:g}'})")
         )
 
     def __repr__(self) -> str:

@@ -43,9 +43,7 @@ class SqrtReport:
         return SqrtReport(self.repaired + other.repaired, min(self.most_negative, other.most_negative))
 
 
-def psd_sqrt(
-    cov: np.ndarray, policy: SqrtPolicy = "raise", *, name: str = "cov"
-) -> tuple[np.ndarray, SqrtReport]:
+def psd_sqrt(cov: np.ndarray, policy: SqrtPolicy = "raise", *, name: str = "cov") -> tuple[np.ndarray, SqrtReport]:
     """A square root S with S S^T = cov, for a batch of symmetric matrices.
 
     Positive definite batches take LAPACK's Cholesky (S lower-triangular).

@@ -104,7 +104,10 @@ def test_proposal_weight_is_the_predictive_likelihood(rng):
     cov = p[:, :2, :2] + sigma + R
     innov = z - (mu - s[:, :2])
     loglik = np.array(
-        [-0.5 * (e @ np.linalg.solve(c, e) + np.log(np.linalg.det(c))) - np.log(2 * np.pi) for e, c in zip(innov, cov)]
+        [
+            -0.5 * (e @ np.linalg.solve(c, e) + np.log(np.linalg.det(c))) - np.log(2 * np.pi)
+            for e, c in zip(innov, cov, strict=True)
+        ]
     )
     np.testing.assert_allclose(ps.log_weights, loglik - loglik.max(), atol=1e-10)
 
@@ -203,7 +206,10 @@ def test_weights_stay_finite_with_many_particles_and_landmarks():
         for _ in range(8):
             pose = BicycleModel(4.0).step(pose, np.array([3.0, 0.0]), 0.025)
             est.predict(np.array([3.0, 0.0]) + rng.normal(size=2) * [0.5, np.radians(3)], 0.025)
-        z = model.predict(np.broadcast_to(pose, (20, 3)), landmarks) + rng.normal(size=(20, 2)) * [sigma_r, sigma_b]
+        z = model.predict(np.broadcast_to(pose, (20, 3)), landmarks) + rng.normal(size=(20, 2)) * [
+            sigma_r,
+            sigma_b,
+        ]
         est.update(np.arange(20), z[:, 0], z[:, 1])
         assert np.all(np.isfinite(est.particles.log_weights))
         assert 1.0 <= est.ess_history[-1] <= 1000 + 1e-9

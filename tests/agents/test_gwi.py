@@ -80,15 +80,8 @@ def test_table1_polynomials_up_to_degree_three_in_three_dimensions(rule, rng):
     for i in range(n):
         for j in range(n):
             for k in range(n):
-                exact = (
-                    mean[i] * mean[j] * mean[k]
-                    + mean[i] * cov[j, k]
-                    + mean[j] * cov[i, k]
-                    + mean[k] * cov[i, j]
-                )
-                got = rule.transform(
-                    lambda x, i=i, j=j, k=k: (x[..., i] * x[..., j] * x[..., k])[..., None], mean, cov
-                )
+                exact = mean[i] * mean[j] * mean[k] + mean[i] * cov[j, k] + mean[j] * cov[i, k] + mean[k] * cov[i, j]
+                got = rule.transform(lambda x, i=i, j=j, k=k: (x[..., i] * x[..., j] * x[..., k])[..., None], mean, cov)
                 assert got.mean[0] == pytest.approx(exact, rel=1e-10, abs=1e-10)
 
 
@@ -192,9 +185,7 @@ def test_angle_outputs_straddling_pi(rule):
     out = rule.transform(model.predict_joint, mean, cov, angle_dims=model.angle_dims)
     assert abs(abs(out.mean[1]) - math.pi) < 1e-9  # the mean bearing is pi, not 0
     assert out.cov[1, 1] < 0.01  # deviations were wrapped, not ~pi^2
-    lin = Linearization().transform(
-        model.predict_joint, mean, cov, jacobian=model.jacobian_joint, angle_dims=(1,)
-    )
+    lin = Linearization().transform(model.predict_joint, mean, cov, jacobian=model.jacobian_joint, angle_dims=(1,))
     assert out.cov[1, 1] == pytest.approx(lin.cov[1, 1], rel=1e-2)
 
 
@@ -247,9 +238,7 @@ def test_linearization_matches_monte_carlo_covariance_but_its_mean_is_biased():
     model = RangeBearingModel()
     mean, cov = MC_GAUSSIANS["moderate"]
     mc_mean, mc_cov, se = monte_carlo(model.predict_joint, mean, cov, seed=7)
-    out = Linearization().transform(
-        model.predict_joint, mean, cov, jacobian=model.jacobian_joint, angle_dims=(1,)
-    )
+    out = Linearization().transform(model.predict_joint, mean, cov, jacobian=model.jacobian_joint, angle_dims=(1,))
     assert normalised_cov_error(out.cov, mc_cov).max() < COV_BOUND
     # first order only: the range mean misses the second-order term, which 1e6 samples resolve
     assert abs(out.mean[0] - mc_mean[0]) > 10 * se[0]

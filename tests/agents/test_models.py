@@ -39,9 +39,7 @@ def test_motion_jacobians(model, poses, rng):
 
 def test_bicycle_model_is_the_simulators():
     pose, u = np.array([1.0, 2.0, 0.3]), np.array([3.0, 0.2])
-    np.testing.assert_array_equal(
-        BicycleModel(4.0).step(pose, u, 0.025), bicycle_step(pose, 3.0, 0.2, 0.025, 4.0)
-    )
+    np.testing.assert_array_equal(BicycleModel(4.0).step(pose, u, 0.025), bicycle_step(pose, 3.0, 0.2, 0.025, 4.0))
 
 
 def test_unicycle_closed_form():

@@ -50,9 +50,7 @@ def test_bearing_is_wrapped_near_pi():
 def test_measurement_noise_statistics():
     rng = np.random.default_rng(0)
     lm = np.array([[10.0, 0.0]])
-    draws = np.array(
-        [observe_landmarks(np.zeros(3), lm, SensorConfig(), (0.1, 0.02), rng)[1:] for _ in range(100_000)]
-    )
+    draws = np.array([observe_landmarks(np.zeros(3), lm, SensorConfig(), (0.1, 0.02), rng)[1:] for _ in range(100_000)])
     range_err, bearing_err = draws[:, 0, 0] - 10.0, draws[:, 1, 0]
     assert abs(range_err.std() / 0.1 - 1) < 0.03 and abs(bearing_err.std() / 0.02 - 1) < 0.03
     assert abs(range_err.mean()) < 4 * 0.1 / math.sqrt(1e5)

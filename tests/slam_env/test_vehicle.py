@@ -27,9 +27,7 @@ def test_bicycle_step_broadcasts_over_particles():
     poses = np.random.default_rng(0).normal(size=(7, 3))
     out = bicycle_step(poses, np.full(7, 2.0), np.linspace(-0.5, 0.5, 7), 0.1, 4.0)
     for i in range(7):
-        np.testing.assert_allclose(
-            out[i], bicycle_step(poses[i], 2.0, np.linspace(-0.5, 0.5, 7)[i], 0.1, 4.0)
-        )
+        np.testing.assert_allclose(out[i], bicycle_step(poses[i], 2.0, np.linspace(-0.5, 0.5, 7)[i], 0.1, 4.0))
 
 
 def test_pymunk_car_follows_the_model_over_a_loop(paper41_log):

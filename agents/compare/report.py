@@ -1,0 +1,290 @@
+"""What an experiment writes: runs.csv, summary.json, the figures and report.md."""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.compare.runner import ExperimentConfig, TaskRecord
+from agents.compare.stats import bootstrap_ci, paired_difference, runs_needed
+
+__all__ = ["summarise", "write_outputs"]
+
+CSV_FIELDS = (
+    "noise",
+    "seed",
+    "agent",
+    "position_error_mean",
+    "position_error_final",
+    "landmark_error_mean",
+    "landmark_error_final",
+    "nees_mean",
+    "wall_time_s",
+    "resample_count",
+    "covariance_repairs",
+    "status",
+)
+BOOTSTRAP_SEED = 20_240_601
+HYBRID = "hybrid"
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _per_agent(records: list[TaskRecord], noise: str, index: int, metric: str) -> np.ndarray:
+    """One value per run of ``noise`` (NaN for failed runs), in seed order."""
+    values = []
+    for rec in records:
+        if rec.noise != noise:
+            continue
+        entry = rec.agents[index]
+        values.append(entry["metrics"].get(metric, math.nan) if entry["status"] == "ok" else math.nan)
+    return np.asarray(values, dtype=np.float64)
+
+
+def _nanmean(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else math.nan
+
+
+def summarise(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, Any]:
+    """The ``summary.json`` document (README: "What slam-compare writes")."""
+    ci = {"seed": BOOTSTRAP_SEED}
+    runs_done = {n: sum(r.noise == n for r in records) for n in config.noise}
+    summary: dict[str, Any] = {
+        "scenario": config.identity()["scenario"],
+        "particles": config.particles,
+        "runs": min(runs_done.values()) if runs_done else 0,
+        "noise": {},
+    }
+    for noise in config.noise:
+        per_agent = {}
+        for i, name in enumerate(config.agents):
+            pos = _per_agent(records, noise, i, "position_error_mean")
+            lm = _per_agent(records, noise, i, "landmark_error_mean")
+            per_agent[name] = {
+                "position_error_mean": _nanmean(pos),
+                "position_error_ci95": list(bootstrap_ci(pos, **ci)),
+                "landmark_error_mean": _nanmean(lm),
+                "landmark_error_ci95": list(bootstrap_ci(lm, **ci)),
+                "nees_mean": _nanmean(_per_agent(records, noise, i, "nees_mean")),
+                "wall_time_s_mean": _nanmean(_per_agent(records, noise, i, "wall_time_s")),
+            }
+        paired = {}
+        for (i, a), (j, b) in itertools.combinations(enumerate(config.agents), 2):
+            pos = paired_difference(
+                _per_agent(records, noise, i, "position_error_mean"),
+                _per_agent(records, noise, j, "position_error_mean"),
+                **ci,
+            )
+            lm = paired_difference(
+                _per_agent(records, noise, i, "landmark_error_mean"),
+                _per_agent(records, noise, j, "landmark_error_mean"),
+                **ci,
+            )
+            paired[f"{a}-{b}"] = {
+                "position_error_diff_mean": pos["diff_mean"],
+                "position_error_diff_ci95": pos["diff_ci95"],
+                "landmark_error_diff_mean": lm["diff_mean"],
+                "landmark_error_diff_ci95": lm["diff_ci95"],
+                "a_better_runs": pos["a_better_runs"],
+            }
+        summary["noise"][noise] = {"agents": per_agent, "paired": paired}
+    return summary
+
+
+def runs_csv(config: ExperimentConfig, records: list[TaskRecord]) -> str:
+    """One row per (noise, seed, agent)."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=CSV_FIELDS, lineterminator="\n")
+    writer.writeheader()
+    for rec in records:
+        for entry in rec.agents:
+            m, d = entry["metrics"], entry["diagnostics"]
+            row = {k: m.get(k, "") for k in CSV_FIELDS if k in m}
+            row.update(
+                noise=rec.noise,
+                seed=rec.seed,
+                agent=entry["agent"],
+                resample_count=d.get("resample_count", ""),
+                covariance_repairs=sum((d.get("repairs") or {}).values()) if d.get("repairs") else 0,
+                status=entry["status"],
+            )
+            writer.writerow(row)
+    return buffer.getvalue()
+
+
+def diagnostics(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, Any]:
+    """Covariance repairs per slot and resampling counts, summed and averaged over runs."""
+    out: dict[str, Any] = {}
+    for noise in config.noise:
+        for i, name in enumerate(config.agents):
+            entries = [r.agents[i] for r in records if r.noise == noise and r.agents[i]["status"] == "ok"]
+            repairs: dict[str, int] = {}
+            for e in entries:
+                for slot, count in (e["diagnostics"].get("repairs") or {}).items():
+                    repairs[slot] = repairs.get(slot, 0) + int(count)
+            resamples = [e["diagnostics"].get("resample_count") for e in entries]
+            resamples = [r for r in resamples if r is not None]
+            out.setdefault(noise, {})[name] = {
+                "runs_ok": len(entries),
+                "repairs_total_by_slot": repairs,
+                "resample_count_mean": float(np.mean(resamples)) if resamples else None,
+            }
+    return out
+
+
+def verdict(config: ExperimentConfig, summary: dict[str, Any]) -> list[str]:
+    """Plain sentences on the seed paper's claim, computed from the numbers."""
+    if HYBRID not in config.agents or len(config.agents) < 2:
+        return ["The hybrid was not compared with another estimator, so the paper's claim is not tested here."]
+    lines = []
+    holds_everywhere = True
+    for noise, block in summary["noise"].items():
+        agents = block["agents"]
+        for metric, label in (("position_error", "path"), ("landmark_error", "landmark")):
+            means = {a: v[f"{metric}_mean"] for a, v in agents.items()}
+            best = min(means, key=lambda a: math.inf if math.isnan(means[a]) else means[a])
+            resolved, unresolved = [], []
+            for other in config.agents:
+                if other == HYBRID:
+                    continue
+                key, sign = (
+                    (f"{HYBRID}-{other}", 1.0)
+                    if f"{HYBRID}-{other}" in block["paired"]
+                    else (
+                        f"{other}-{HYBRID}",
+                        -1.0,
+                    )
+                )
+                lo, hi = (sign * x for x in block["paired"][key][f"{metric}_diff_ci95"])
+                lo, hi = min(lo, hi), max(lo, hi)
+                (resolved if hi < 0 else unresolved).append(other)
+            lowest = best == HYBRID
+            holds_everywhere &= lowest and not unresolved
+            standing = "the lowest mean" if lowest else f"not the lowest mean ({best}: {means[best]:.3f} m)"
+            text = f"- {noise} noise, {label} error: the hybrid has {standing}, {means[HYBRID]:.3f} m."
+            if resolved:
+                text += (
+                    f" Its advantage over {', '.join(resolved)} is outside the run-to-run spread (95% paired CI < 0)."
+                )
+            if unresolved:
+                text += (
+                    f" Against {', '.join(unresolved)} the paired 95% CI of the difference does not exclude"
+                    " 'not better'."
+                )
+            lines.append(text)
+    head = (
+        "**Verdict: the paper's claim holds** in this experiment."
+        if holds_everywhere
+        else "**Verdict: the paper's claim is not confirmed** by this experiment."
+    )
+    return [head, "", *lines]
+
+
+def runs_needed_table(config: ExperimentConfig, records: list[TaskRecord]) -> list[str]:
+    """Markdown rows: paired mean difference, its spread and the runs needed to resolve it."""
+    rows = [
+        "| noise | pair | metric | mean diff [m] | sd of diff [m] | runs needed (95%, power 0.8) |",
+        "|---|---|---|---:|---:|---:|",
+    ]
+    for noise in config.noise:
+        for (i, a), (j, b) in itertools.combinations(enumerate(config.agents), 2):
+            for metric in ("position_error_mean", "landmark_error_mean"):
+                d = paired_difference(_per_agent(records, noise, i, metric), _per_agent(records, noise, j, metric))
+                need = runs_needed(d["diff_mean"], d["diff_sd"])
+                rows.append(
+                    f"| {noise} | {a} - {b} | {metric.split('_')[0]} | {d['diff_mean']:+.3f} | {d['diff_sd']:.3f} "
+                    f"| {need if need is not None else '-'} |"
+                )
+    return rows
+
+
+def write_outputs(config: ExperimentConfig, records: list[TaskRecord], out: str | Path) -> dict[str, Any]:
+    """Write runs.csv, summary.json, diagnostics.json, the figures and report.md; return the summary."""
+    from agents.compare import figures
+
+    out = Path(out)
+    summary = summarise(config, records)
+    _atomic_write(out / "runs.csv", runs_csv(config, records))
+    _atomic_write(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    diag = diagnostics(config, records)
+    _atomic_write(out / "diagnostics.json", json.dumps(diag, indent=1) + "\n")
+    images = figures.write_figures(config, records, out)
+    _atomic_write(out / "report.md", report_markdown(config, records, summary, diag, images))
+    return summary
+
+
+def summary_table(config: ExperimentConfig, summary: dict[str, Any]) -> list[str]:
+    """Markdown rows of the per-agent means and intervals."""
+    rows = [
+        "| noise | agent | position error [m] (95% CI) | landmark error [m] (95% CI) | NEES | wall time [s] |",
+        "|---|---|---|---|---:|---:|",
+    ]
+    for noise, block in summary["noise"].items():
+        for name, v in block["agents"].items():
+            p, lm = v["position_error_ci95"], v["landmark_error_ci95"]
+            rows.append(
+                f"| {noise} | {name} | {v['position_error_mean']:.3f} ({p[0]:.3f}-{p[1]:.3f}) "
+                f"| {v['landmark_error_mean']:.3f} ({lm[0]:.3f}-{lm[1]:.3f}) | {v['nees_mean']:.1f} "
+                f"| {v['wall_time_s_mean']:.2f} |"
+            )
+    return rows
+
+
+def report_markdown(
+    config: ExperimentConfig,
+    records: list[TaskRecord],
+    summary: dict[str, Any],
+    diag: dict[str, Any],
+    images: list[str],
+) -> str:
+    """The report: tables, figures, verdict, runs needed, repairs and resampling."""
+    failed = [(r.noise, r.seed, e["agent"], e["status"]) for r in records for e in r.agents if e["status"] != "ok"]
+    lines = [
+        f"# Comparison on `{summary['scenario']}`",
+        "",
+        f"{summary['runs']} runs per noise level, {config.particles} particles, agents: "
+        f"{', '.join(config.agents)}; first seed {config.seed}. Errors are metres, time-averaged over "
+        "each run, then averaged over runs; intervals are 95% percentile-bootstrap intervals over runs.",
+        "",
+        *summary_table(config, summary),
+        "",
+        "## The paper's claim",
+        "",
+        *verdict(config, summary),
+        "",
+        "## How many runs would resolve each difference",
+        "",
+        *runs_needed_table(config, records),
+        "",
+        "## Covariance repairs and resampling",
+        "",
+        "A repair is a covariance that a rule produced with a negative eigenvalue, clipped before its square root "
+        "was taken (counted per slot, summed over runs).",
+        "",
+        "| noise | agent | repairs by slot | resamplings per run |",
+        "|---|---|---|---:|",
+    ]
+    for noise, per in diag.items():
+        for name, d in per.items():
+            repairs = ", ".join(f"{k}: {v}" for k, v in d["repairs_total_by_slot"].items() if v) or "none"
+            resample = d["resample_count_mean"]
+            lines.append(f"| {noise} | {name} | {repairs} | {'' if resample is None else f'{resample:.1f}'} |")
+    lines += ["", "## Figures", ""]
+    lines += [f"![{name}]({name})" for name in images]
+    if failed:
+        lines += ["", "## Failed runs", "", "| noise | seed | agent | status |", "|---|---:|---|---|"]
+        lines += [f"| {n} | {s} | {a} | {st} |" for n, s, a, st in failed]
+    return "\n".join(lines) + "\n"
