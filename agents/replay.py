@@ -14,6 +14,12 @@ from slam_env.log import EpisodeLog
 __all__ = ["RunResult", "replay"]
 
 
+def _nanmean(values: np.ndarray) -> float:
+    """Mean of the finite values; NaN (without a warning) when there are none."""
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else float("nan")
+
+
 @dataclasses.dataclass(frozen=True)
 class RunResult:
     """What one estimator did on one episode.
@@ -58,12 +64,12 @@ class RunResult:
     @property
     def position_error_mean(self) -> float:
         """Time-averaged position error norm [m]."""
-        return float(np.nanmean(self.position_error))
+        return _nanmean(self.position_error)
 
     @property
     def position_rmse(self) -> float:
         """Time-averaged position RMSE sqrt(mean ||e||^2) [m]."""
-        return float(np.sqrt(np.nanmean(self.position_error**2)))
+        return float(np.sqrt(_nanmean(self.position_error**2)))
 
     @property
     def final_position_error(self) -> float:
@@ -73,7 +79,7 @@ class RunResult:
     @property
     def landmark_error_mean(self) -> float:
         """Time-averaged landmark error norm (from the first scan on) [m]."""
-        return float(np.nanmean(self.landmark_error))
+        return _nanmean(self.landmark_error)
 
     @property
     def final_landmark_error(self) -> float:
@@ -83,7 +89,7 @@ class RunResult:
     @property
     def nees_mean(self) -> float:
         """Mean pose NEES over the scans (3 for a consistent filter)."""
-        return float(np.nanmean(self.nees)) if len(self.nees) else float("nan")
+        return _nanmean(self.nees)
 
 
 def _pose_nees(error: np.ndarray, cov: np.ndarray) -> float:

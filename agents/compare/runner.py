@@ -177,6 +177,8 @@ def resolve_agent(spec: str) -> AgentFactory:
 
     try:
         probe = plugin(slam_env.EnvConfig(), 1, 1, 0)
+        if callable(getattr(probe, "reset", None)):
+            probe.reset(np.zeros(3))  # some estimators only have a path after reset
     except Exception as err:
         raise AgentSpecError(f"agent {spec!r} could not be built: {type(err).__name__}: {err}") from None
     if not isinstance(probe, Estimator):
@@ -237,8 +239,9 @@ def run_task(config: ExperimentConfig, noise: str, seed: int, out: Path) -> Path
             estimator = resolve_agent(spec)(log.config, n_landmarks, config.particles, estimator_seed(seed, index))
             result = replay(estimator, log)
             metrics = _metrics(result)
-            if not (np.isfinite(metrics["position_error_mean"]) and np.isfinite(metrics["landmark_error_mean"])):
-                raise FloatingPointError("the error metrics are not finite")
+            if not np.isfinite(metrics["position_error_mean"]):
+                raise FloatingPointError("the position error is not finite (the estimator diverged)")
+            # a NaN landmark error only means the estimator keeps no map (dead reckoning, say)
             record["metrics"] = metrics
             diag = result.diagnostics
             record["diagnostics"] = {

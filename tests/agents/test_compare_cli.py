@@ -1,0 +1,232 @@
+"""End-to-end tests of slam-compare on small configurations."""
+
+from __future__ import annotations
+
+import csv
+import json
+import struct
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from agents.compare import ExperimentConfig, load_records, run_experiment
+from agents.compare.cli import main
+from agents.compare.report import summarise
+
+AGENT_KEYS = {
+    "position_error_mean",
+    "position_error_ci95",
+    "landmark_error_mean",
+    "landmark_error_ci95",
+    "nees_mean",
+    "wall_time_s_mean",
+}
+PAIR_KEYS = {
+    "position_error_diff_mean",
+    "position_error_diff_ci95",
+    "landmark_error_diff_mean",
+    "landmark_error_diff_ci95",
+    "a_better_runs",
+}
+
+
+def png_size(path):
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory, tiny_scenario):
+    out = tmp_path_factory.mktemp("quick")
+    args = ["--scenario", tiny_scenario, "--runs", "3", "--particles", "15", "--jobs", "2", "--out", str(out)]
+    code = main([*args, "--no-progress", "--animate"])
+    return out, code
+
+
+def test_every_file_is_written(quick_run):
+    out, code = quick_run
+    assert code == 0
+    for name in ("runs.csv", "summary.json", "report.md", "config.json", "diagnostics.json"):
+        assert (out / name).stat().st_size > 0
+    for noise in ("low", "high"):
+        for stem in ("path_error", "landmark_error", "trajectory"):
+            width, height = png_size(out / f"{stem}_{noise}.png")
+            assert width >= 500 and height >= 400
+        assert len(list((out / "runs" / noise).glob("seed_*.npz"))) == 3
+    assert list(out.glob("animation_*.gif"))
+
+
+def test_summary_has_the_documented_shape(quick_run):
+    out, _ = quick_run
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scenario"] == "tiny" and summary["particles"] == 15 and summary["runs"] == 3
+    assert set(summary["noise"]) == {"low", "high"}
+    for block in summary["noise"].values():
+        assert set(block["agents"]) == {"fastslam2", "ufastslam", "hybrid"}
+        for stats in block["agents"].values():
+            assert set(stats) == AGENT_KEYS
+            lo, hi = stats["position_error_ci95"]
+            assert lo <= stats["position_error_mean"] <= hi
+        assert set(block["paired"]) == {"fastslam2-ufastslam", "fastslam2-hybrid", "ufastslam-hybrid"}
+        for pair in block["paired"].values():
+            assert set(pair) == PAIR_KEYS
+            assert 0 <= pair["a_better_runs"] <= 3
+
+
+def test_csv_has_a_row_per_run(quick_run):
+    out, _ = quick_run
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert len(rows) == 2 * 3 * 3
+    assert {r["status"] for r in rows} == {"ok"}
+    assert all(float(r["position_error_mean"]) > 0 for r in rows)
+    summary = json.loads((out / "summary.json").read_text())
+    hybrid_low = [float(r["position_error_mean"]) for r in rows if r["agent"] == "hybrid" and r["noise"] == "low"]
+    assert summary["noise"]["low"]["agents"]["hybrid"]["position_error_mean"] == pytest.approx(np.mean(hybrid_low))
+
+
+def test_report_has_a_verdict_and_runs_needed(quick_run):
+    out, _ = quick_run
+    text = (out / "report.md").read_text()
+    assert "Verdict" in text and "runs needed" in text and "repairs" in text
+    assert "![path_error_low.png](path_error_low.png)" in text
+
+
+def without_wall_time(summary):
+    """The summary minus the measured wall times (the only figures that differ between two runs)."""
+    for block in summary["noise"].values():
+        for stats in block["agents"].values():
+            stats.pop("wall_time_s_mean")
+    return summary
+
+
+def test_resume_finishes_only_the_missing_runs(tmp_path, tiny_scenario):
+    config = ExperimentConfig(
+        scenario=tiny_scenario, noise=("low",), runs=3, particles=10, agents=("fastslam2", "hybrid")
+    )
+    full = tmp_path / "full"
+    reference = summarise(config, run_experiment(config, full, progress=False))
+    part = tmp_path / "part"
+    run_experiment(ExperimentConfig(**{**config.__dict__, "runs": 1}), part, progress=False)  # "interrupted"
+    first = (part / "runs" / "low" / "seed_00000.npz").stat().st_mtime_ns
+    written = []
+    records = run_experiment(config, part, progress=False, on_finished=written.append)
+    assert [p.name for p in written] == ["seed_00001.npz", "seed_00002.npz"]
+    assert (part / "runs" / "low" / "seed_00000.npz").stat().st_mtime_ns == first  # read, not recomputed
+    assert without_wall_time(summarise(config, records)) == without_wall_time(reference)
+    assert len(load_records(config, part)) == 3
+
+
+def test_different_configuration_is_refused(tmp_path, tiny_scenario):
+    args = ["--scenario", tiny_scenario, "--runs", "1", "--particles", "5", "--noise", "low", "--out", str(tmp_path)]
+    assert main([*args, "--jobs", "1", "--no-progress", "--agents", "fastslam1"]) == 0
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--jobs", "1", "--no-progress", "--agents", "fastslam2"])
+    assert exit_info.value.code == 2
+
+
+PLUGIN = """
+    import numpy as np
+    import agents
+    from agents.models import BicycleModel
+
+
+    class DeadReckoning:
+        def __init__(self, config):
+            self.model, self.dt = BicycleModel(config.wheelbase), config.dt
+
+        def reset(self, initial_pose, *, seed=None):
+            self.pose = np.asarray(initial_pose, float).copy()
+            self._path = [self.pose.copy()]
+
+        def observe(self, obs):
+            self.predict(obs["odometry"], obs.get("dt", self.dt))
+
+        def predict(self, control, dt):
+            self.pose = self.model.step(self.pose, np.asarray(control, float), dt)
+            self._path.append(self.pose.copy())
+
+        def update(self, landmark_ids, ranges, bearings):
+            pass
+
+        def estimate(self):
+            return agents.SLAMEstimate(self.pose.copy(), np.eye(3), np.zeros(0, np.int64), np.zeros((0, 2)),
+                                       np.zeros((0, 2, 2)), self.pose[None].copy(), np.ones(1))
+
+        @property
+        def path(self):
+            return np.asarray(self._path)
+
+
+    class Exploding(DeadReckoning):
+        def observe(self, obs):
+            if len(self._path) > 50:
+                raise RuntimeError("boom")
+            super().observe(obs)
+
+
+    class NotAnEstimator:
+        pass
+"""
+
+
+@pytest.fixture
+def plugin_module(tmp_path, monkeypatch):
+    (tmp_path / "my_plugins.py").write_text(textwrap.dedent(PLUGIN))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    yield tmp_path / "my_plugins.py"
+    sys.modules.pop("my_plugins", None)
+
+
+@pytest.mark.parametrize("form", ["module", "path"])
+def test_plugin_estimator_runs_through_the_cli(tmp_path, tiny_scenario, plugin_module, form):
+    spec = "my_plugins:DeadReckoning" if form == "module" else f"{plugin_module}:DeadReckoning"
+    out = tmp_path / "out"
+    args = ["--scenario", tiny_scenario, "--runs", "2", "--particles", "10", "--noise", "low", "--jobs", "1"]
+    assert main([*args, "--out", str(out), "--no-progress", "--agents", "hybrid", spec]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert spec in summary["noise"]["low"]["agents"]
+    assert summary["noise"]["low"]["agents"][spec]["position_error_mean"] > 0
+
+
+def test_failing_agent_is_recorded_and_others_go_on(tmp_path, tiny_scenario, plugin_module):
+    out = tmp_path / "out"
+    args = ["--scenario", tiny_scenario, "--runs", "2", "--particles", "10", "--noise", "low", "--jobs", "1"]
+    code = main([*args, "--out", str(out), "--no-progress", "--agents", "fastslam2", "my_plugins:Exploding"])
+    assert code == 1
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    status = {(r["agent"], r["seed"]): r["status"] for r in rows}
+    assert status["fastslam2", "0"] == "ok" and status["fastslam2", "1"] == "ok"
+    assert status["my_plugins:Exploding", "0"].startswith("error: RuntimeError: boom")
+    assert len(list((out / "logs").glob("*.log"))) == 2
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--agents", "fastslam9"], "unknown agent"),
+        (["--noise", "medium"], "medium"),
+        (["--runs", "0"], "runs"),
+        (["--particles", "-1"], "particles"),
+        (["--agents", "my_plugins:NotAnEstimator"], "does not implement"),
+        (["--agents", "no_such_module:Thing"], "could not be loaded"),
+        (["--scenario", "nowhere.json"], "nowhere"),
+        (["--jobs", "0"], "jobs"),
+    ],
+)
+def test_bad_options_exit_2_before_any_work(tmp_path, plugin_module, capsys, args, message):
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--out", str(out), "--no-progress"])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_python_dash_m_agents_is_the_cli():
+    import subprocess
+
+    result = subprocess.run([sys.executable, "-m", "agents", "--help"], capture_output=True, text=True, check=True)
+    assert "slam-compare" in result.stdout and "--quick" in result.stdout
