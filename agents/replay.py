@@ -11,10 +11,10 @@ import numpy as np
 from agents.estimator import Estimator
 from slam_env.log import EpisodeLog
 
-__all__ = ["RunResult", "replay"]
+__all__ = ["RunResult", "finite_mean", "replay"]
 
 
-def _nanmean(values: np.ndarray) -> float:
+def finite_mean(values: np.ndarray) -> float:
     """Mean of the finite values; NaN (without a warning) when there are none."""
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if finite.size else float("nan")
@@ -64,12 +64,12 @@ class RunResult:
     @property
     def position_error_mean(self) -> float:
         """Time-averaged position error norm [m]."""
-        return _nanmean(self.position_error)
+        return finite_mean(self.position_error)
 
     @property
     def position_rmse(self) -> float:
         """Time-averaged position RMSE sqrt(mean ||e||^2) [m]."""
-        return float(np.sqrt(_nanmean(self.position_error**2)))
+        return float(np.sqrt(finite_mean(self.position_error**2)))
 
     @property
     def final_position_error(self) -> float:
@@ -79,7 +79,7 @@ class RunResult:
     @property
     def landmark_error_mean(self) -> float:
         """Time-averaged landmark error norm (from the first scan on) [m]."""
-        return _nanmean(self.landmark_error)
+        return finite_mean(self.landmark_error)
 
     @property
     def final_landmark_error(self) -> float:
@@ -89,7 +89,7 @@ class RunResult:
     @property
     def nees_mean(self) -> float:
         """Mean pose NEES over the scans (3 for a consistent filter)."""
-        return _nanmean(self.nees)
+        return finite_mean(self.nees)
 
 
 def _pose_nees(error: np.ndarray, cov: np.ndarray) -> float:

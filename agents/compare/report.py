@@ -15,6 +15,7 @@ import numpy as np
 
 from agents.compare.runner import ExperimentConfig, TaskRecord
 from agents.compare.stats import bootstrap_ci, paired_difference, runs_needed
+from agents.replay import finite_mean
 
 __all__ = ["summarise", "write_outputs"]
 
@@ -53,11 +54,6 @@ def _per_agent(records: list[TaskRecord], noise: str, index: int, metric: str) -
     return np.asarray(values, dtype=np.float64)
 
 
-def _nanmean(values: np.ndarray) -> float:
-    finite = values[np.isfinite(values)]
-    return float(finite.mean()) if finite.size else math.nan
-
-
 def summarise(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, Any]:
     """The ``summary.json`` document (README: "What slam-compare writes")."""
     ci = {"seed": BOOTSTRAP_SEED}
@@ -74,12 +70,12 @@ def summarise(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, 
             pos = _per_agent(records, noise, i, "position_error_mean")
             lm = _per_agent(records, noise, i, "landmark_error_mean")
             per_agent[name] = {
-                "position_error_mean": _nanmean(pos),
+                "position_error_mean": finite_mean(pos),
                 "position_error_ci95": list(bootstrap_ci(pos, **ci)),
-                "landmark_error_mean": _nanmean(lm),
+                "landmark_error_mean": finite_mean(lm),
                 "landmark_error_ci95": list(bootstrap_ci(lm, **ci)),
-                "nees_mean": _nanmean(_per_agent(records, noise, i, "nees_mean")),
-                "wall_time_s_mean": _nanmean(_per_agent(records, noise, i, "wall_time_s")),
+                "nees_mean": finite_mean(_per_agent(records, noise, i, "nees_mean")),
+                "wall_time_s_mean": finite_mean(_per_agent(records, noise, i, "wall_time_s")),
             }
         paired = {}
         for (i, a), (j, b) in itertools.combinations(enumerate(config.agents), 2):
