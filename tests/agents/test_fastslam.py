@@ -360,3 +360,22 @@ class TestObserveErrors:
     def test_bad_initial_pose(self, est):
         with pytest.raises(ValueError, match="initial_pose"):
             est.reset(np.zeros(2))
+
+
+def test_exact_weight_equals_the_predictive_likelihood_when_the_proposal_is_exact(rng):
+    """Linear-Gaussian: p(z | s) p(s) / q(s) = p(z) for the exact posterior q, at any sample s."""
+    weights = {}
+    for exact in (False, True):
+        est = linear_filter("fastslam2", n=6, seed=2, resample_threshold=0.0, exact_weight=exact)
+        est.reset(np.zeros(3))
+        spread_state(est, np.random.default_rng(5))
+        for _ in range(3):
+            est.predict(np.array([0.4, 0.1]), 0.5)
+        est.update(np.array([0]), np.array([4.0]), np.array([2.5]))
+        weights[exact] = est.particles.log_weights.copy()
+    np.testing.assert_allclose(weights[True], weights[False], atol=1e-9)
+
+
+def test_exact_weight_is_only_for_proposal_presets():
+    with pytest.raises(ValueError, match="exact_weight"):
+        linear_filter("fastslam1", exact_weight=True)
