@@ -49,6 +49,16 @@ class RunResult:
     diagnostics : dict
         The estimator's ``diagnostics()`` when it has one (resampling count,
         N_eff per scan, covariance repairs per slot).
+    landmark_count : int
+        Landmarks in the final map.
+    map_ospa : float
+        OSPA distance (cutoff 5 m, order 1) between the final map and the true
+        landmarks [m].
+
+    For an estimator with ``association == "ml"`` the map is compared with the
+    truth as point sets: ``landmark_error`` is the mean distance under the
+    optimal one-to-one assignment to the true landmarks observed so far, and
+    ``landmarks`` holds each true landmark's assigned estimate.
     """
 
     times: np.ndarray
@@ -60,6 +70,8 @@ class RunResult:
     nees_times: np.ndarray
     wall_time_s: float
     diagnostics: dict[str, Any]
+    landmark_count: int = 0
+    map_ospa: float = float("nan")
 
     @property
     def position_error_mean(self) -> float:
@@ -121,10 +133,15 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
     FloatingPointError
         If the estimate becomes non-finite (the estimator diverged).
     """
+    from agents.metrics import matched_landmark_error, ospa
     from slam_env.geometry import wrap_angle
 
     true_lms = log.true_landmarks
     t = log.n_steps
+    # estimated association: the estimate's ids mean nothing, so maps are compared as point sets
+    by_id = getattr(estimator, "association", "known") == "known"
+    true_ids_seen: set[int] = set()
+    scan_index = {int(k): s for s, k in enumerate(log.scan_steps)}
     landmark_error = np.full(t, np.nan)
     nees, nees_times = [], []
     scan_steps = set(log.scan_steps.tolist())
@@ -138,11 +155,17 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
             est = estimator.estimate()
             if not np.all(np.isfinite(est.pose_mean)):
                 raise FloatingPointError(f"the pose estimate became non-finite at step {k}")
-            ids = np.asarray(est.landmark_ids)
-            sel = ids < len(true_lms)
-            if sel.any():
-                errors = np.linalg.norm(est.landmark_means[sel] - true_lms[ids[sel]], axis=1)
-                current = float(np.mean(errors))
+            if by_id:
+                ids = np.asarray(est.landmark_ids)
+                sel = ids < len(true_lms)
+                if sel.any():
+                    errors = np.linalg.norm(est.landmark_means[sel] - true_lms[ids[sel]], axis=1)
+                    current = float(np.mean(errors))
+            else:
+                a, b = log.scan_offsets[scan_index[k]], log.scan_offsets[scan_index[k] + 1]
+                true_ids_seen.update(int(i) for i in log.scan_true_ids[a:b] if 0 <= i < len(true_lms))
+                seen = true_lms[sorted(true_ids_seen)]
+                current = matched_landmark_error(est.landmark_means, seen)
         if k in nees_steps and np.all(np.isfinite(log.true_poses[k])):
             est = estimator.estimate()
             e = est.pose_mean - log.true_poses[k]
@@ -157,8 +180,16 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
     est = estimator.estimate()
     landmarks = np.full((len(true_lms), 2), np.nan)
     ids = np.asarray(est.landmark_ids)
-    sel = ids < len(true_lms)
-    landmarks[ids[sel]] = est.landmark_means[sel]
+    if by_id:
+        sel = ids < len(true_lms)
+        landmarks[ids[sel]] = est.landmark_means[sel]
+    elif len(est.landmark_means) and len(true_lms):  # each true landmark's optimally assigned estimate
+        from scipy.optimize import linear_sum_assignment
+
+        cost = np.linalg.norm(est.landmark_means[:, None] - true_lms[None], axis=-1)
+        rows, cols = linear_sum_assignment(cost)
+        landmarks[cols] = est.landmark_means[rows]
+    map_ospa = ospa(est.landmark_means, true_lms) if len(true_lms) else float("nan")
     position_error = np.linalg.norm(path[:, :2] - log.true_poses[:, :2], axis=1)
     diagnostics = estimator.diagnostics() if hasattr(estimator, "diagnostics") else {}
     return RunResult(
@@ -171,4 +202,6 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
         nees_times=np.asarray(nees_times),
         wall_time_s=wall,
         diagnostics=diagnostics,
+        landmark_count=len(ids),
+        map_ospa=map_ospa,
     )

@@ -131,13 +131,35 @@ class SensorConfig(_Config):
         plane of the reference simulator.
     scan_every : int
         A scan is taken every this many control steps (8 steps = 0.2 s).
+    detection_probability : float
+        Chance that a visible landmark is detected in a scan (1: always).
+    clutter_rate : float
+        Mean number of false detections per scan (Poisson), uniform in area
+        over the field of view inside the range; their id is -1.
+    clutter_slots : int
+        Observation slots reserved for false detections when ``clutter_rate``
+        is positive; the Poisson count is truncated there (10 slots hold a
+        rate-1 count with probability 1 - 1e-8).
     """
 
     max_range: float = 30.0
     field_of_view: float = math.pi
     scan_every: int = 8
+    detection_probability: float = 1.0
+    clutter_rate: float = 0.0
+    clutter_slots: int = 10
 
     def __post_init__(self) -> None:
+        self._check("detection_probability", nonnegative=True)
+        if self.detection_probability > 1:
+            raise ValueError(
+                f"SensorConfig.detection_probability must be in [0, 1], got {self.detection_probability!r}"
+            )
+        self._check("clutter_rate", nonnegative=True)
+        if isinstance(self.clutter_slots, bool) or not isinstance(self.clutter_slots, (int, np.integer)):
+            raise TypeError(f"SensorConfig.clutter_slots must be an int, got {self.clutter_slots!r}")
+        if self.clutter_slots < 0:
+            raise ValueError(f"SensorConfig.clutter_slots must be >= 0, got {self.clutter_slots!r}")
         self._check("max_range", positive=True)
         self._check("field_of_view", positive=True)
         if self.field_of_view > 2 * math.pi:
@@ -260,6 +282,11 @@ class EnvConfig(_Config):
     def measurement_noise_cov(self) -> np.ndarray:
         """R, shape (2, 2): covariance of the (range, bearing) noise."""
         return self.noise.measurement_noise_cov
+
+    @property
+    def observation_slots_extra(self) -> int:
+        """Slots beyond one per landmark (for false detections)."""
+        return self.sensor.clutter_slots if self.sensor.clutter_rate > 0 else 0
 
     @property
     def max_range(self) -> float:

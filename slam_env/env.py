@@ -15,7 +15,7 @@ from gymnasium import spaces
 from slam_env.config import EnvConfig, NoiseConfig, SensorConfig, VehicleConfig, resolve_noise
 from slam_env.controller import Route
 from slam_env.scenario import Scenario, load_scenario
-from slam_env.sensor import observe_landmarks
+from slam_env.sensor import corrupt_scan, observe_landmarks
 from slam_env.vehicle import PymunkCar, add_walls
 
 __all__ = ["LandmarkSLAMEnv"]
@@ -82,7 +82,9 @@ class LandmarkSLAMEnv(gym.Env):
 
     Copies (never views of internal state) of ``true_pose`` (3,), ``time``
     [s], ``step``, ``waypoint_index``, ``executed_control`` (2,), and after
-    each step ``scan`` (whether this step's observation holds a scan).
+    each step ``scan`` (whether this step's observation holds a scan); on scan
+    steps ``scan_true_ids``, the true landmark id of each filled slot (-1 for a
+    false detection), even when ``hide_ids`` hides them from the observation.
 
     ## Arguments
 
@@ -102,6 +104,10 @@ class LandmarkSLAMEnv(gym.Env):
       mappings of their fields.
     - ``dt``: control period [s] (0.025).
     - ``max_episode_steps``: step budget before truncation (None: automatic).
+    - ``hide_ids``: fill ``landmark_ids`` with -1 (unknown data association).
+      Missed and false detections are ``sensor`` settings
+      (``detection_probability``, ``clutter_rate``, ``clutter_slots``): false
+      detections have id -1 and take ``clutter_slots`` extra observation slots.
     - ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_size``: frame
       side [px] (600).
 
@@ -124,6 +130,7 @@ class LandmarkSLAMEnv(gym.Env):
         sensor: SensorConfig | Mapping[str, Any] | None = None,
         dt: float = 0.025,
         max_episode_steps: int | None = None,
+        hide_ids: bool = False,
         render_mode: str | None = None,
         render_size: int = 600,
     ) -> None:
@@ -134,6 +141,7 @@ class LandmarkSLAMEnv(gym.Env):
             sensor=SensorConfig.coerce(sensor, "sensor"),
             noise=resolve_noise(noise),
         )
+        self.hide_ids = bool(hide_ids)
         self._route = Route(self.scenario.waypoints, loops)
         self.loops = self._route.loops
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -153,7 +161,7 @@ class LandmarkSLAMEnv(gym.Env):
         self._action_low = np.array([-vc.max_speed, -vc.max_steer])
         self._action_high = np.array([vc.max_speed, vc.max_steer])
         self.action_space = spaces.Box(self._action_low, self._action_high, dtype=np.float64)
-        m = self.scenario.n_landmarks
+        m = self.scenario.n_landmarks + self.config.observation_slots_extra
         self.observation_space = spaces.Dict(
             {
                 "odometry": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64),
@@ -219,6 +227,13 @@ class LandmarkSLAMEnv(gym.Env):
                 self._sensor_rng,
                 self._space if len(self.scenario.walls) else None,
             )
+            sensor = self.config.sensor
+            if self.hide_ids or sensor.clutter_rate > 0 or sensor.detection_probability < 1:
+                scan, self._last_true_ids = corrupt_scan(
+                    scan, sensor, self._measurement_std, self._sensor_rng, hide_ids=self.hide_ids
+                )
+            else:
+                self._last_true_ids = scan[0].copy()
             self._last_scan = scan
         obs = self._observation(odometry, scan)
         truncated = (not terminated) and self._step >= self.max_episode_steps
@@ -226,6 +241,8 @@ class LandmarkSLAMEnv(gym.Env):
             self.render()
         info = self._info(pose)
         info["scan"] = scan is not None
+        if scan is not None:  # the truth behind the slots (-1: a false detection), for evaluation
+            info["scan_true_ids"] = self._last_true_ids.copy()
         return obs, 0.0, terminated, truncated, info
 
     def _check_action(self, action: Any) -> tuple[float, float]:
@@ -247,7 +264,7 @@ class LandmarkSLAMEnv(gym.Env):
         return speed, steer
 
     def _observation(self, odometry: np.ndarray, scan: tuple | None) -> dict[str, np.ndarray]:
-        m = self.scenario.n_landmarks
+        m = self.scenario.n_landmarks + self.config.observation_slots_extra
         ranges, bearings = np.zeros(m), np.zeros(m)
         ids, mask = np.zeros(m, np.int64), np.zeros(m, np.int8)
         if scan is not None:

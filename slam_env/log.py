@@ -37,6 +37,7 @@ _ARRAY_FIELDS = (
     "scan_ranges",
     "scan_bearings",
     "true_landmarks",
+    "scan_true_ids",
 )
 
 
@@ -67,6 +68,9 @@ class EpisodeLog:
         Measured range [m] and bearing [rad].
     true_landmarks : ndarray, shape (M, 2)
         True landmark positions [m] (row = id); (0, 2) when unknown.
+    scan_true_ids : ndarray of int64, shape (Z,)
+        The true landmark id behind each measurement (-1: a false detection or
+        unknown), for evaluation; equal to ``scan_ids`` unless ids were hidden.
     config : EnvConfig
         World configuration (dt, vehicle, sensor, noise).
     scenario : str
@@ -89,11 +93,14 @@ class EpisodeLog:
     scan_bearings: np.ndarray
     true_landmarks: np.ndarray
     config: EnvConfig
+    scan_true_ids: np.ndarray | None = None
     scenario: str = ""
     start_time: float = 0.0
     metadata: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.scan_true_ids is None:
+            self.scan_true_ids = np.asarray(self.scan_ids).copy()
         t = len(self.times)
         checks = {
             "times": (t,),
@@ -104,6 +111,7 @@ class EpisodeLog:
             "scan_offsets": (len(self.scan_steps) + 1,),
             "scan_ranges": (len(self.scan_ids),),
             "scan_bearings": (len(self.scan_ids),),
+            "scan_true_ids": (len(self.scan_ids),),
         }
         for name, shape in checks.items():
             if np.shape(getattr(self, name)) != shape:
@@ -153,7 +161,7 @@ class EpisodeLog:
         """
         counts = np.diff(self.scan_offsets)
         if slots is None:
-            slots = max(len(self.true_landmarks), int(counts.max(initial=0)))
+            slots = max(len(self.true_landmarks) + self.config.observation_slots_extra, int(counts.max(initial=0)))
         if counts.size and counts.max() > slots:
             raise ValueError(f"slots={slots} is smaller than the largest scan ({counts.max()})")
         scan_at = dict(zip(self.scan_steps.tolist(), range(self.n_scans), strict=True))
@@ -202,11 +210,11 @@ class EpisodeLog:
         """Read a log written by :meth:`save`."""
         path = Path(path)
         with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in (*_ARRAY_FIELDS, "header") if k not in data]
+            missing = [k for k in (*_ARRAY_FIELDS, "header") if k not in data and k != "scan_true_ids"]
             if missing:
                 raise ValueError(f"{path}: not an EpisodeLog file, missing {missing}")
             header = json.loads(str(data["header"]))
-            arrays = {name: data[name] for name in _ARRAY_FIELDS}
+            arrays = {name: data[name] for name in _ARRAY_FIELDS if name in data}
         return cls(
             **arrays,
             config=EnvConfig.from_dict(header["config"]),
@@ -222,7 +230,7 @@ def simulate(
     seed: int | None = 0,
     loops: int = 1,
     **env_kwargs: Any,
-) -> EpisodeLog:
+) -> EpisodeLog:  # env_kwargs: vehicle, sensor, dt, hide_ids, ...
     """Drive one scripted waypoint episode through the env and record it.
 
     Parameters
@@ -248,7 +256,7 @@ def simulate(
     initial_pose = pose.copy()
     times, poses, odometry, controls = [], [], [], []
     scan_steps, offsets = [], [0]
-    ids, ranges, bearings = [], [], []
+    ids, ranges, bearings, true_ids = [], [], [], []
     done = False
     while not done:
         obs, _, terminated, truncated, info = env.step(controller(pose))
@@ -263,6 +271,7 @@ def simulate(
             ids.append(obs["landmark_ids"][:k])
             ranges.append(obs["ranges"][:k])
             bearings.append(obs["bearings"][:k])
+            true_ids.append(info["scan_true_ids"])
             offsets.append(offsets[-1] + k)
         done = terminated or truncated
     env.close()
@@ -278,8 +287,15 @@ def simulate(
         scan_ids=flat(ids, np.int64),
         scan_ranges=flat(ranges, np.float64),
         scan_bearings=flat(bearings, np.float64),
+        scan_true_ids=flat(true_ids, np.int64),
         true_landmarks=env.scenario.landmarks.copy(),
         config=env.config,
         scenario=env.scenario.name,
-        metadata={"seed": seed, "loops": loops, "truncated": bool(truncated), "source": "simulate"},
+        metadata={
+            "seed": seed,
+            "loops": loops,
+            "truncated": bool(truncated),
+            "source": "simulate",
+            "hide_ids": env.hide_ids,
+        },
     )

@@ -82,3 +82,45 @@ def observe_landmarks(
     ids, ranges, bearings = visible_landmarks(pose, landmarks, config, space)
     noise = rng.standard_normal((ids.size, 2)) * np.asarray(measurement_std)
     return ids, ranges + noise[:, RANGE], wrap_angle(bearings + noise[:, BEARING])
+
+
+def corrupt_scan(
+    scan: tuple[np.ndarray, np.ndarray, np.ndarray],
+    config: SensorConfig,
+    measurement_std: tuple[float, float],
+    rng: np.random.Generator,
+    *,
+    hide_ids: bool = False,
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """Missed detections, false detections and hidden ids, for data-association studies.
+
+    Each detection is kept with ``detection_probability``; Poisson(``clutter_rate``)
+    false detections (truncated at ``clutter_slots``) are drawn uniformly in area
+    over the field of view inside the range, with id -1 and the same noise; when
+    anything was added or ``hide_ids`` is set, the order is shuffled (the slot
+    order must not give the ids away) and, with ``hide_ids``, every id is -1.
+
+    Returns
+    -------
+    (ids, ranges, bearings), true_ids
+        The corrupted scan and the true id of each of its slots (-1: clutter).
+    """
+    ids, ranges, bearings = scan
+    if config.detection_probability < 1.0:
+        keep = rng.random(ids.size) < config.detection_probability
+        ids, ranges, bearings = ids[keep], ranges[keep], bearings[keep]
+    if config.clutter_rate > 0:
+        count = min(int(rng.poisson(config.clutter_rate)), config.clutter_slots)
+        r = config.max_range * np.sqrt(rng.random(count))
+        b = (rng.random(count) - 0.5) * config.field_of_view
+        noise = rng.standard_normal((count, 2)) * np.asarray(measurement_std)
+        ids = np.concatenate([ids, np.full(count, -1, dtype=np.int64)])
+        ranges = np.concatenate([ranges, r + noise[:, RANGE]])
+        bearings = np.concatenate([bearings, wrap_angle(b + noise[:, BEARING])])
+    if hide_ids or config.clutter_rate > 0:
+        order = rng.permutation(ids.size)
+        ids, ranges, bearings = ids[order], ranges[order], bearings[order]
+    true_ids = ids.copy()
+    if hide_ids:
+        ids = np.full(ids.size, -1, dtype=np.int64)
+    return (ids, ranges, bearings), true_ids

@@ -42,6 +42,9 @@ __all__ = ["SLOTS", "FastSLAM", "Plan"]
 
 #: The four rule slots of the unified step, and the sampling step (for repair counts).
 SLOTS = ("proposal_prediction", "proposal_update", "landmark_update", "landmark_init")
+#: What a measurement does for a particle (see FastSLAM._update_scan).
+UPDATE, NEW, LATE, DISCARD = 0, 1, 2, 3
+ASSOCIATIONS = ("known", "ml")
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -134,6 +137,19 @@ class FastSLAM:
         evaluated at the sampled pose, instead of Eq. 9's predictive likelihood.
     landmark_capacity : int
         Initial number of landmark slots (grows by doubling when needed).
+    association : {"known", "ml"}
+        "known": the measurement's landmark id is its association. "ml": per
+        particle, the maximum-likelihood landmark (each matched at most once per
+        scan); ids are ignored.
+    gate_accept, gate_new : float
+        ML association gates on the squared Mahalanobis distance (chi-square,
+        2 degrees of freedom: 9.21 is 99%, 18.4 is 99.99%): below
+        ``gate_accept`` the measurement updates the landmark, above ``gate_new``
+        it starts a new one, in between it is discarded.
+    sensor_range, field_of_view : float
+        Sensor limits [m], [rad] for the existence counters of ML association: a
+        landmark expected in view but not matched loses a point, a matched one
+        gains one, and it is removed below zero.
     name : str
         Label used in reports.
     """
@@ -153,6 +169,11 @@ class FastSLAM:
         resample_threshold: float = 0.75,
         exact_weight: bool = False,
         landmark_capacity: int = 64,
+        association: str = "known",
+        gate_accept: float = 9.21,
+        gate_new: float = 18.4,
+        sensor_range: float = np.inf,
+        field_of_view: float = 2 * np.pi,
         name: str = "fastslam",
     ) -> None:
         if isinstance(n_particles, bool) or not isinstance(n_particles, (int, np.integer)):
@@ -171,6 +192,12 @@ class FastSLAM:
             raise ValueError("measurement_noise_cov must be positive definite (every sigma > 0)")
         if exact_weight and plan.samples_motion:
             raise ValueError("exact_weight needs a proposal (it is FastSLAM 2.0's weight)")
+        if association not in ASSOCIATIONS:
+            raise ValueError(f"association must be one of {list(ASSOCIATIONS)}, got {association!r}")
+        if exact_weight and association != "known":
+            raise ValueError("exact_weight is implemented for association='known' only")
+        if not 0 < gate_accept <= gate_new:
+            raise ValueError(f"gates must satisfy 0 < gate_accept <= gate_new, got {gate_accept!r}, {gate_new!r}")
         self.plan = plan
         self.motion_model = motion_model
         self.measurement_model = measurement_model or RangeBearingModel()
@@ -180,6 +207,14 @@ class FastSLAM:
         self.resample_threshold = float(resample_threshold)
         self.exact_weight = bool(exact_weight)
         self.landmark_capacity = int(landmark_capacity)
+        self.association = association
+        self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
+        self.sensor_range, self.field_of_view = float(sensor_range), float(field_of_view)
+        # a measurement that starts (or is discarded from) a landmark is weighted like one at
+        # the new-landmark gate with covariance R: the likelihood of "this is something new"
+        self.new_landmark_log_likelihood = float(
+            -0.5 * self.gate_new - math.log(2 * math.pi) - 0.5 * math.log(np.linalg.det(self.measurement_noise_cov))
+        )
         self.name = name
         self._seed = seed
         self._control_sqrt = psd_sqrt(self.control_noise_cov, name="control_noise_cov")[0]
@@ -202,6 +237,7 @@ class FastSLAM:
         self.particles = ParticleSet.start(self.n_particles, pose, self.landmark_capacity)
         self._path = [pose.copy()]
         self.resample_count = 0
+        self.unassociated = 0
         self.ess_history: list[float] = []
         self.repairs = dict.fromkeys((*SLOTS, "sampling"), 0)
         self.worst_repair = dict.fromkeys((*SLOTS, "sampling"), 0.0)
@@ -238,10 +274,14 @@ class FastSLAM:
             raise ValueError(f"landmark_ids ({len(ids)}) and ranges/bearings ({len(z)}) differ in length")
         if not np.all(np.isfinite(z)):
             raise ValueError("ranges and bearings must be finite")
-        if np.any(ids < 0):
-            raise ValueError("landmark_ids must be >= 0 (known data association)")
+        if self.association == "known":
+            if np.any(ids < -1):
+                raise ValueError("landmark_ids must be >= 0, or -1 for an unassociated measurement")
+            unknown = ids == -1
+            if unknown.any():  # a false detection or a hidden id: known association cannot use it
+                self.unassociated += int(unknown.sum())
+                ids, z = ids[~unknown], z[~unknown]
         if len(ids):
-            ps.ensure_capacity(int(ids.max()))
             self._update_scan(ps, ids, z)
         self._path.append(ps.pose_mean())
 
@@ -250,7 +290,10 @@ class FastSLAM:
         ps = self._require_reset()
         w = ps.weights()
         pose_mean, pose_cov = ps.pose_summary(w)
-        ids, means, covs = ps.landmark_summary(w)
+        if self.association == "known":
+            ids, means, covs = ps.landmark_summary(w)
+        else:  # particles hold different maps: report the most probable particle's
+            ids, means, covs = ps.particle_map(int(np.argmax(w)))
         return SLAMEstimate(pose_mean, pose_cov, ids, means, covs, ps.poses.copy(), w)
 
     @property
@@ -262,6 +305,7 @@ class FastSLAM:
         """Resampling count, N_eff at each scan, covariance repairs per slot."""
         return {
             "resample_count": self.resample_count,
+            "unassociated_measurements": self.unassociated,
             "ess": list(self.ess_history),
             "repairs": dict(self.repairs),
             "worst_repair": dict(self.worst_repair),
@@ -289,54 +333,144 @@ class FastSLAM:
         ps.poses, ps.pose_covs = out.mean, out.cov
 
     def _update_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray) -> None:
-        known = ps.seen[ids].copy()
-        # a landmark measured twice in one scan: the second measurement is an update
-        first = np.zeros(len(ids), dtype=bool)
-        first[np.unique(ids, return_index=True)[1]] = True
-        new = ~known & first
-        old = ~new
-        log_w = np.zeros(ps.n)
+        """Steps 2-6 for one scan. Each measurement gets, per particle, a landmark slot and a
+        status: UPDATE (re-observed: proposal and landmark update), NEW (initialise after
+        sampling), LATE (a landmark first seen earlier in this scan: landmark update after its
+        initialisation) or DISCARD (between the association gates)."""
+        n = ps.n
+        log_w = np.zeros(n)
+        matched = np.zeros((n, ps.capacity), dtype=bool)
+        new_this_scan: set[int] = set()
         predicted = (ps.poses.copy(), ps.pose_covs.copy())
+        decisions = []
+        for k in range(len(z)):
+            if self.association == "known":
+                slots, status = self._associate_known(ps, int(ids[k]), new_this_scan)
+            else:
+                slots, status = self._associate_ml(ps, z[k], matched)
+            update = status == UPDATE
+            if update.any():
+                rows = np.flatnonzero(update)
+                matched[rows, slots[rows]] = True
+                if not self.plan.samples_motion:
+                    log_w[rows] += self._proposal_update(ps, rows, slots[rows], z[k])
+            if self.association == "ml":
+                log_w[~update] += self.new_landmark_log_likelihood
+            decisions.append((k, slots, status))
         if not self.plan.samples_motion:
-            for k in np.flatnonzero(old & known):
-                log_w += self._proposal_update(ps, ids[k], z[k])
             proposal = (ps.poses.copy(), ps.pose_covs.copy())
             self.last_proposal = proposal
             self._sample_poses(ps)
-            if self.exact_weight and (old & known).any():
-                log_w = self._exact_weight(ps, ids[old & known], z[old & known], predicted, proposal)
-        for k in np.flatnonzero(old & known):
-            log_w += self._landmark_update(ps, ids[k], z[k])
-        for k in np.flatnonzero(new):
-            self._landmark_init(ps, ids[k], z[k])
-        # measurements of a landmark first seen earlier in this same scan
-        for k in np.flatnonzero(old & ~known):
-            self._landmark_update(ps, ids[k], z[k])
+            if self.exact_weight and any((st == UPDATE).all() for _, _, st in decisions):
+                reobserved = [(int(sl[0]), z[k]) for k, sl, st in decisions if (st == UPDATE).all()]
+                log_w = self._exact_weight(ps, reobserved, predicted, proposal)
+        for wanted in (UPDATE, NEW, LATE):
+            for k, slots, status in decisions:
+                rows = np.flatnonzero(status == wanted)
+                if not rows.size:
+                    continue
+                if wanted == NEW:
+                    self._landmark_init(ps, rows, slots[rows], z[k], matched)
+                else:
+                    loglik = self._landmark_update(ps, rows, slots[rows], z[k])
+                    if wanted == UPDATE and self.plan.samples_motion:
+                        log_w[rows] += loglik
+        if self.association == "ml":
+            self._update_existence(ps, matched)
         ps.log_weights = ps.log_weights + log_w
         if not np.all(np.isfinite(ps.log_weights)):
             raise FloatingPointError(f"{self.name}: non-finite particle log-weights after a scan")
         ps.log_weights -= ps.log_weights.max()  # keep them near 0; only differences matter
         self._maybe_resample(ps)
 
-    def _proposal_update(self, ps: ParticleSet, landmark_id: int, z: np.ndarray) -> np.ndarray:
-        """Eqs. 6-8 for one re-observed landmark; returns its log-likelihood term of Eq. 9."""
+    def _associate_known(self, ps: ParticleSet, landmark_id: int, new_this_scan: set[int]) -> tuple:
+        ps.ensure_capacity(landmark_id)
+        slots = np.full(ps.n, landmark_id, dtype=np.int64)
+        if landmark_id in new_this_scan:
+            return slots, np.full(ps.n, LATE, dtype=np.int8)
+        if ps.exists[0, landmark_id]:
+            return slots, np.full(ps.n, UPDATE, dtype=np.int8)
+        new_this_scan.add(landmark_id)
+        return slots, np.full(ps.n, NEW, dtype=np.int8)
+
+    def _associate_ml(self, ps: ParticleSet, z: np.ndarray, matched: np.ndarray) -> tuple:
+        """Per particle, the maximum-likelihood landmark among those not matched in this scan.
+
+        Mahalanobis distances use the linearised innovation covariance
+        Hs P Hs^T + Hm Sigma Hm^T + R. Below ``gate_accept`` the measurement
+        updates that landmark; above ``gate_new`` it starts a new one; in between
+        it is discarded.
+        """
         n = ps.n
+        status = np.full(n, NEW, dtype=np.int8)
+        slots = np.zeros(n, dtype=np.int64)
+        if matched.shape[1] < ps.capacity:
+            matched.resize((n, ps.capacity), refcheck=False)
+        cols = np.flatnonzero(ps.exists.any(axis=0))
+        if not cols.size:
+            return slots, status
+        model = self.measurement_model
+        mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
+        poses = ps.poses[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):  # empty slots may sit on the pose
+            z_hat = model.predict(poses, mu)
+            hs, hm = model.jacobians(poses, mu)
+            s = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
+            if not self.plan.samples_motion:
+                s = s + hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2)
+            innovation = z - z_hat
+            for d in model.angle_dims:
+                innovation[..., d] = wrap_angle(innovation[..., d])
+            s_inv = inverse_2x2(s.reshape(-1, 2, 2)).reshape(s.shape)
+            d2 = np.einsum("nci,ncij,ncj->nc", innovation, s_inv, innovation)
+        available = ps.exists[:, cols] & ~matched[:, cols]
+        d2 = np.where(available & np.isfinite(d2), d2, np.inf)
+        best = np.argmin(d2, axis=1)
+        d2_best = d2[np.arange(n), best]
+        slots = cols[best]
+        status[d2_best < self.gate_accept] = UPDATE
+        status[(d2_best >= self.gate_accept) & (d2_best <= self.gate_new)] = DISCARD
+        return slots, status
+
+    def _update_existence(self, ps: ParticleSet, matched: np.ndarray) -> None:
+        """Existence counters: +1 when matched, -1 when expected in view but missed; drop below 0.
+
+        "In view" keeps a 5% margin inside the range and the field of view, so
+        that a landmark the pose error puts just outside the sensor's reach is
+        not charged for being missed.
+        """
+        cols = np.flatnonzero(ps.exists.any(axis=0))
+        if not cols.size:
+            return
+        z_hat = self.measurement_model.predict(ps.poses[:, None, :], ps.landmark_means[:, cols])
+        in_view = (z_hat[..., 0] < 0.95 * self.sensor_range) & (np.abs(z_hat[..., 1]) < 0.475 * self.field_of_view)
+        exists = ps.exists[:, cols]
+        hit = matched[:, cols] & exists
+        miss = in_view & exists & ~matched[:, cols]
+        counter = ps.existence[:, cols] + hit.astype(np.int32) - miss.astype(np.int32)
+        ps.existence[:, cols] = counter
+        ps.exists[:, cols] = exists & (counter >= 0)
+
+    def _proposal_update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Eqs. 6-8 for one re-observed landmark of the particles ``rows``; returns Eq. 9's terms."""
+        n = len(rows)
         mean = np.empty((n, 5))
-        mean[:, :3] = ps.poses
-        mean[:, 3:] = ps.landmark_means[:, landmark_id]
+        mean[:, :3] = ps.poses[rows]
+        mean[:, 3:] = ps.landmark_means[rows, slots]
         cov = np.zeros((n, 5, 5))
-        cov[:, :3, :3] = ps.pose_covs
-        cov[:, 3:, 3:] = ps.landmark_covs[:, landmark_id]
+        cov[:, :3, :3] = ps.pose_covs[rows]
+        cov[:, 3:, 3:] = ps.landmark_covs[rows, slots]
         model = self.measurement_model
         out = self._transform("proposal_update", model.predict_joint, mean, cov, model.jacobian_joint, model.angle_dims)
         p_zz = out.cov + self.measurement_noise_cov
-        p_sz = out.cross[:, :3, :]  # (N, 3, 2)
+        p_sz = out.cross[:, :3, :]  # (n, 3, 2)
         innovation = self._innovation(z, out.mean)
         gain = p_sz @ inverse_2x2(p_zz)
-        ps.poses = ps.poses + np.einsum("nij,nj->ni", gain, innovation)
-        ps.poses[:, 2] = wrap_angle(ps.poses[:, 2])
-        p = ps.pose_covs - gain @ np.swapaxes(p_sz, -1, -2)
-        ps.pose_covs = 0.5 * (p + np.swapaxes(p, -1, -2))
+        poses = mean[:, :3] + np.einsum("nij,nj->ni", gain, innovation)
+        poses[:, 2] = wrap_angle(poses[:, 2])
+        ps.poses[rows] = poses
+        p = cov[:, :3, :3] - gain @ np.swapaxes(p_sz, -1, -2)
+        ps.pose_covs[rows] = 0.5 * (p + np.swapaxes(p, -1, -2))
         return gaussian_loglik_2d(innovation, p_zz)
 
     def _sample_poses(self, ps: ParticleSet) -> None:
@@ -350,15 +484,14 @@ class FastSLAM:
     def _exact_weight(
         self,
         ps: ParticleSet,
-        ids: np.ndarray,
-        z: np.ndarray,
+        reobserved: list[tuple[int, np.ndarray]],
         predicted: tuple[np.ndarray, np.ndarray],
         proposal: tuple[np.ndarray, np.ndarray],
     ) -> np.ndarray:
         """log [prod_j N(z_j; h(s, mu_j), Hm Sigma_j Hm^T + R) N(s; prior) / N(s; proposal)] at the sample."""
         model = self.measurement_model
         log_w = np.zeros(ps.n)
-        for landmark_id, zk in zip(ids, z, strict=True):
+        for landmark_id, zk in reobserved:
             mu, sigma = ps.landmark_means[:, landmark_id], ps.landmark_covs[:, landmark_id]
             _, hm = model.jacobians(ps.poses, mu)
             p_zz = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
@@ -373,9 +506,9 @@ class FastSLAM:
             ) from None
         return log_w
 
-    def _landmark_update(self, ps: ParticleSet, landmark_id: int, z: np.ndarray) -> np.ndarray:
+    def _landmark_update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Eqs. 10-12 with the sampled pose known; returns log N(z; z_hat, P_zz) (FastSLAM 1.0's weight)."""
-        model, poses = self.measurement_model, ps.poses
+        model, poses = self.measurement_model, ps.poses[rows]
 
         def h(mu: np.ndarray) -> np.ndarray:
             return model.predict(_broadcast_like(poses, mu), mu)
@@ -383,19 +516,30 @@ class FastSLAM:
         def h_jacobian(mu: np.ndarray) -> np.ndarray:
             return model.jacobians(poses, mu)[1]
 
-        mu, sigma = ps.landmark_means[:, landmark_id], ps.landmark_covs[:, landmark_id]
+        mu, sigma = ps.landmark_means[rows, slots], ps.landmark_covs[rows, slots]
         out = self._transform("landmark_update", h, mu, sigma, h_jacobian, model.angle_dims)
         p_zz = out.cov + self.measurement_noise_cov
         innovation = self._innovation(z, out.mean)
         gain = out.cross @ inverse_2x2(p_zz)
-        ps.landmark_means[:, landmark_id] = mu + np.einsum("nij,nj->ni", gain, innovation)
+        ps.landmark_means[rows, slots] = mu + np.einsum("nij,nj->ni", gain, innovation)
         s = sigma - gain @ np.swapaxes(out.cross, -1, -2)
-        ps.landmark_covs[:, landmark_id] = 0.5 * (s + np.swapaxes(s, -1, -2))
-        return gaussian_loglik_2d(innovation, p_zz) if self.plan.samples_motion else np.zeros(ps.n)
+        ps.landmark_covs[rows, slots] = 0.5 * (s + np.swapaxes(s, -1, -2))
+        return gaussian_loglik_2d(innovation, p_zz)
 
-    def _landmark_init(self, ps: ParticleSet, landmark_id: int, z: np.ndarray) -> None:
-        """Eq. 13: the landmark Gaussian from N(z, R) through h^-1 at each particle's pose."""
-        model, poses = self.measurement_model, ps.poses
+    def _landmark_init(
+        self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray, matched: np.ndarray
+    ) -> None:
+        """Eq. 13: the landmark Gaussian from N(z, R) through h^-1 at each particle's pose.
+
+        With known association the slot is the landmark id; with ML association
+        each particle takes its first free slot (the arrays grow by doubling).
+        """
+        if self.association == "ml":
+            slots = ps.free_slots(rows)
+            if matched.shape[1] < ps.capacity:
+                matched.resize((ps.n, ps.capacity), refcheck=False)
+            matched[rows, slots] = True
+        model, poses = self.measurement_model, ps.poses[rows]
 
         def h_inv(zz: np.ndarray) -> np.ndarray:
             return model.inverse(zz, _broadcast_like(poses, zz))
@@ -403,12 +547,13 @@ class FastSLAM:
         def h_inv_jacobian(zz: np.ndarray) -> np.ndarray:
             return model.inverse_jacobian(zz, poses)
 
-        mean = np.broadcast_to(z, (ps.n, 2))
-        cov = np.broadcast_to(self.measurement_noise_cov, (ps.n, 2, 2))
+        mean = np.broadcast_to(z, (len(rows), 2))
+        cov = np.broadcast_to(self.measurement_noise_cov, (len(rows), 2, 2))
         out = self._transform("landmark_init", h_inv, mean, cov, h_inv_jacobian, ())
-        ps.landmark_means[:, landmark_id] = out.mean
-        ps.landmark_covs[:, landmark_id] = out.cov
-        ps.seen[landmark_id] = True
+        ps.landmark_means[rows, slots] = out.mean
+        ps.landmark_covs[rows, slots] = out.cov
+        ps.exists[rows, slots] = True
+        ps.existence[rows, slots] = 0  # the scan's own match makes it 1; two misses then remove it
 
     def _maybe_resample(self, ps: ParticleSet) -> None:
         w = ps.weights()

@@ -33,9 +33,12 @@ class ParticleSet:
         Unnormalised log-weights.
     landmark_means : ndarray, shape (N, M, 2)
     landmark_covs : ndarray, shape (N, M, 2, 2)
-    seen : ndarray of bool, shape (M,)
-        Which landmark ids have been initialised (known association: the same
-        for every particle).
+    exists : ndarray of bool, shape (N, M)
+        Which landmark slots each particle holds. With known association the
+        slot is the landmark id and every row is the same; with estimated
+        association particles hold different landmarks.
+    existence : ndarray of int32, shape (N, M)
+        Existence counter of each landmark (matched minus expected-but-missed).
     """
 
     poses: np.ndarray
@@ -43,7 +46,8 @@ class ParticleSet:
     log_weights: np.ndarray
     landmark_means: np.ndarray
     landmark_covs: np.ndarray
-    seen: np.ndarray
+    exists: np.ndarray
+    existence: np.ndarray
 
     @classmethod
     def start(cls, n: int, pose: np.ndarray, capacity: int) -> ParticleSet:
@@ -54,7 +58,8 @@ class ParticleSet:
             log_weights=np.zeros(n),
             landmark_means=np.zeros((n, capacity, 2)),
             landmark_covs=np.zeros((n, capacity, 2, 2)),
-            seen=np.zeros(capacity, dtype=bool),
+            exists=np.zeros((n, capacity), dtype=bool),
+            existence=np.zeros((n, capacity), dtype=np.int32),
         )
 
     @property
@@ -65,7 +70,7 @@ class ParticleSet:
     @property
     def capacity(self) -> int:
         """Number of landmark slots M."""
-        return self.seen.shape[0]
+        return self.exists.shape[1]
 
     def ensure_capacity(self, landmark_id: int) -> None:
         """Grow the landmark arrays (doubling) so that ``landmark_id`` has a slot."""
@@ -75,7 +80,16 @@ class ParticleSet:
         grow = new - self.capacity
         self.landmark_means = np.concatenate([self.landmark_means, np.zeros((self.n, grow, 2))], axis=1)
         self.landmark_covs = np.concatenate([self.landmark_covs, np.zeros((self.n, grow, 2, 2))], axis=1)
-        self.seen = np.concatenate([self.seen, np.zeros(grow, dtype=bool)])
+        self.exists = np.concatenate([self.exists, np.zeros((self.n, grow), dtype=bool)], axis=1)
+        self.existence = np.concatenate([self.existence, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
+
+    def free_slots(self, rows: np.ndarray) -> np.ndarray:
+        """The first free landmark slot of each particle in ``rows`` (growing the arrays if one has none)."""
+        free = ~self.exists[rows]
+        if not free.any(axis=1).all():
+            self.ensure_capacity(self.capacity)
+            free = ~self.exists[rows]
+        return np.argmax(free, axis=1)
 
     def weights(self) -> np.ndarray:
         """Normalised weights, shape (N,)."""
@@ -90,6 +104,8 @@ class ParticleSet:
         self.pose_covs = self.pose_covs[indices]
         self.landmark_means = self.landmark_means[indices]
         self.landmark_covs = self.landmark_covs[indices]
+        self.exists = self.exists[indices]
+        self.existence = self.existence[indices]
         self.log_weights = np.zeros(len(indices))
 
     def pose_mean(self, weights: np.ndarray | None = None) -> np.ndarray:
@@ -111,15 +127,22 @@ class ParticleSet:
         return mean, 0.5 * (cov + cov.T)
 
     def landmark_summary(self, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ids (K,), weighted means (K, 2) and mixture covariances (K, 2, 2) of the seen landmarks."""
+        """Ids (K,), weighted means (K, 2) and mixture covariances (K, 2, 2) of the mapped landmarks.
+
+        For known association (every particle holds the same ids)."""
         w = self.weights() if weights is None else weights
-        ids = np.flatnonzero(self.seen)
+        ids = np.flatnonzero(self.exists[0])
         means = self.landmark_means[:, ids]  # (N, K, 2)
         mean = np.tensordot(w, means, axes=1)  # (K, 2)
         dev = means - mean
         spread = dev[..., :, None] * dev[..., None, :] + self.landmark_covs[:, ids]  # (N, K, 2, 2)
         cov = np.tensordot(w, spread, axes=1)
         return ids, mean, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+    def particle_map(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Slots (K,), means (K, 2) and covariances (K, 2, 2) of one particle's landmarks."""
+        slots = np.flatnonzero(self.exists[index])
+        return slots, self.landmark_means[index, slots].copy(), self.landmark_covs[index, slots].copy()
 
 
 def normalise_log_weights(log_weights: np.ndarray) -> np.ndarray:

@@ -95,6 +95,11 @@ _FILTER_OPTIONS = {
     "resample_threshold",
     "exact_weight",
     "landmark_capacity",
+    "association",
+    "gate_accept",
+    "gate_new",
+    "sensor_range",
+    "field_of_view",
 }
 
 
@@ -148,6 +153,8 @@ def make(
             "measurement_noise_cov": config.measurement_noise_cov,
             "dt": config.dt,
             "landmark_capacity": max(env.unwrapped.scenario.n_landmarks, 1),
+            "sensor_range": config.max_range,
+            "field_of_view": config.field_of_view,
         }
     settings.update(options)
     missing = [k for k in ("motion_model", "control_noise_cov", "measurement_noise_cov", "dt") if k not in settings]
@@ -163,4 +170,6 @@ def from_log_config(name: str, config: Any, n_landmarks: int = 64, **kwargs: Any
     kwargs.setdefault("measurement_noise_cov", np.asarray(config.measurement_noise_cov))
     kwargs.setdefault("dt", config.dt)
     kwargs.setdefault("landmark_capacity", max(n_landmarks, 1))
+    kwargs.setdefault("sensor_range", config.max_range)
+    kwargs.setdefault("field_of_view", config.field_of_view)
     return make(name, **kwargs)

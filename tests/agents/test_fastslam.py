@@ -39,7 +39,7 @@ def spread_state(est, rng):
     ps.landmark_means[:, 0] = rng.normal(size=(ps.n, 2)) + [5, 3]
     c = rng.normal(size=(ps.n, 2, 2)) * 0.4
     ps.landmark_covs[:, 0] = c @ np.swapaxes(c, -1, -2) + 0.02 * np.eye(2)
-    ps.seen[0] = True
+    ps.exists[:, 0] = True
 
 
 @pytest.mark.parametrize("name", PROPOSAL_PRESETS)
@@ -150,7 +150,7 @@ def test_resampled_particles_share_no_arrays():
     est.particles.log_weights[7] = 0.0  # particle 7 dominates: every copy descends from it
     est.particles.ensure_capacity(1)
     est.particles.landmark_means[:, 0] = np.arange(50)[:, None]
-    est.particles.seen[0] = True
+    est.particles.exists[:, 0] = True
     before = est.particles.landmark_means
     est._maybe_resample(est.particles)
     ps = est.particles

@@ -201,3 +201,63 @@ def test_scripted_walls_episode_sees_occlusion():
         unblocked, _, _ = slam_env.visible_landmarks(pose, sc.landmarks, cfg)
         blocked += len(unblocked) - len(log.scan(s)[0])
     assert blocked > 0
+
+
+def scans_of(env, seed, steps):
+    env.reset(seed=seed)
+    ctrl = WaypointController(env.scenario.waypoints, env.config.vehicle, env.config.dt)
+    pose = env.scenario.start_pose
+    out = []
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(ctrl(pose))
+        pose = info["true_pose"]
+        if info["scan"]:
+            out.append((obs, info))
+    return out
+
+
+def test_hidden_ids_keep_the_truth_in_info():
+    plain = scans_of(LandmarkSLAMEnv(), 0, 400)
+    hidden = scans_of(LandmarkSLAMEnv(hide_ids=True), 0, 400)
+    for (obs_p, info_p), (obs_h, info_h) in zip(plain, hidden, strict=True):
+        n = int(obs_h["mask"].sum())
+        assert n == int(obs_p["mask"].sum())
+        assert np.all(obs_h["landmark_ids"][:n] == -1)
+        assert sorted(info_h["scan_true_ids"]) == sorted(obs_p["landmark_ids"][:n])
+        np.testing.assert_array_equal(info_p["scan_true_ids"], obs_p["landmark_ids"][:n])
+
+
+def test_clutter_rate_and_slots():
+    env = LandmarkSLAMEnv(sensor={"clutter_rate": 1.5, "clutter_slots": 12})
+    assert env.observation_space["ranges"].shape == (41 + 12,)
+    scans = scans_of(env, 3, 8 * 600)
+    clutter = np.array([np.sum(info["scan_true_ids"] == -1) for _, info in scans])
+    assert clutter.mean() == pytest.approx(1.5, abs=4 * np.sqrt(1.5 / len(scans)))
+    for obs, info in scans:
+        n = int(obs["mask"].sum())
+        false = info["scan_true_ids"] == -1
+        assert np.all(obs["landmark_ids"][:n][false] == -1)
+        assert np.all(obs["ranges"][:n][false] < 30.0 + 0.5)
+        assert np.all(np.abs(obs["bearings"][:n][false]) <= np.pi / 2 + 0.05)
+
+
+def test_detection_probability():
+    full = scans_of(LandmarkSLAMEnv(), 0, 8 * 400)
+    half = scans_of(LandmarkSLAMEnv(sensor={"detection_probability": 0.5}), 0, 8 * 400)
+    n_full = sum(int(o["mask"].sum()) for o, _ in full)
+    n_half = sum(int(o["mask"].sum()) for o, _ in half)
+    assert n_half / n_full == pytest.approx(0.5, abs=4 * np.sqrt(0.25 / n_full))
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_check_env_with_clutter_and_hidden_ids():
+    check_env(LandmarkSLAMEnv(hide_ids=True, sensor={"clutter_rate": 1.0, "detection_probability": 0.9}))
+
+
+@pytest.mark.parametrize(
+    ("sensor", "culprit"),
+    [({"detection_probability": 1.5}, "detection_probability"), ({"clutter_rate": -1.0}, "clutter_rate")],
+)
+def test_bad_sensor_options(sensor, culprit):
+    with pytest.raises(ValueError, match=culprit):
+        LandmarkSLAMEnv(sensor=sensor)

@@ -1,0 +1,112 @@
+"""Maximum-likelihood data association, existence counters, and unassociated measurements."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import agents
+from agents.models import BicycleModel, RangeBearingModel
+
+LANDMARKS = np.array([[10.0, 6.0], [14.0, -7.0], [22.0, 3.0], [30.0, -5.0], [35.0, 8.0]])
+SIGMA_R, SIGMA_B = 0.1, np.radians(1.0)
+
+
+def make_ml(**kw):
+    options = {
+        "motion_model": BicycleModel(4.0),
+        "control_noise_cov": np.diag([0.1**2, np.radians(1) ** 2]),
+        "measurement_noise_cov": np.diag([SIGMA_R**2, SIGMA_B**2]),
+        "dt": 0.025,
+        "association": "ml",
+        "sensor_range": 30.0,
+        "field_of_view": np.pi,
+    }
+    options.update(kw)
+    return agents.make(options.pop("name", "hybrid"), n_particles=options.pop("n", 50), seed=0, **options)
+
+
+def drive(est, scans, rng, extra=None):
+    """Drive straight along +x; every 8 steps a scan of the visible landmarks (ids -1)."""
+    model = RangeBearingModel()
+    pose = np.zeros(3)
+    est.reset(pose)
+    for s in range(scans):
+        for _ in range(8):
+            pose = BicycleModel(4.0).step(pose, np.array([3.0, 0.0]), 0.025)
+            est.predict(np.array([3.0, 0.0]) + rng.normal(size=2) * [0.1, np.radians(1)], 0.025)
+        z = model.predict(np.broadcast_to(pose, (len(LANDMARKS), 3)), LANDMARKS)
+        visible = (z[:, 0] < 30) & (np.abs(z[:, 1]) < np.pi / 2)
+        z = z[visible] + rng.normal(size=(visible.sum(), 2)) * [SIGMA_R, SIGMA_B]
+        if extra is not None and s in extra:
+            z = np.vstack([z, extra[s]])
+        est.update(np.full(len(z), -1), z[:, 0], z[:, 1])
+    return pose
+
+
+def test_ml_association_maps_each_landmark_once(rng):
+    est = make_ml()
+    pose = drive(est, 40, rng)
+    e = est.estimate()
+    assert len(e.landmark_ids) == len(LANDMARKS)
+    d = np.linalg.norm(e.landmark_means[:, None] - LANDMARKS[None], axis=-1)
+    assert np.all(d.min(axis=1) < 0.5)  # every mapped landmark is a real one, within 0.5 m
+    assert np.linalg.norm(e.pose_mean[:2] - pose[:2]) < 0.5
+
+
+def test_a_false_detection_is_created_then_removed():
+    clutter = {5: np.array([[8.0, 0.3]])}  # one false detection, 8 m ahead, in scan 5 only
+    counts = []
+    for scans in (5, 6, 7, 8):  # identical histories (same seeds), cut after each scan
+        est = make_ml()
+        drive(est, scans, np.random.default_rng(7), extra=clutter)
+        counts.append(len(est.estimate().landmark_ids))
+    before, created, one_miss, two_misses = counts
+    assert created == before + 1 and one_miss == created  # matched once, missed once: kept
+    assert two_misses == before  # missed twice while in view: removed
+
+
+def test_each_landmark_is_matched_at_most_once_per_scan():
+    est = make_ml(n=10)
+    est.reset(np.zeros(3))
+    est.update(np.array([-1]), np.array([10.0]), np.array([0.2]))
+    # the same landmark measured twice in one scan: the second cannot update it again
+    est.update(np.array([-1, -1]), np.array([10.0, 10.01]), np.array([0.2, 0.2]))
+    counts = est.particles.exists.sum(axis=1)
+    assert np.all(counts == 2)  # the second measurement is beyond the new-landmark gate of nothing: a new one
+
+
+def test_ml_grows_the_landmark_arrays(rng):
+    est = make_ml(landmark_capacity=2)
+    drive(est, 30, rng)
+    assert est.particles.capacity >= len(LANDMARKS)
+    assert len(est.estimate().landmark_ids) == len(LANDMARKS)
+
+
+def test_known_association_skips_unassociated_measurements():
+    est = agents.make(
+        "fastslam2",
+        motion_model=BicycleModel(4.0),
+        control_noise_cov=np.eye(2) * 0.01,
+        measurement_noise_cov=np.eye(2) * 0.01,
+        dt=0.025,
+    )
+    est.reset(np.zeros(3))
+    est.update(np.array([0, -1, 1]), np.array([5.0, 7.0, 9.0]), np.array([0.1, 0.2, -0.3]))
+    assert est.estimate().landmark_ids.tolist() == [0, 1]
+    assert est.diagnostics()["unassociated_measurements"] == 1
+    with pytest.raises(ValueError, match="-1"):
+        est.update(np.array([-2]), np.array([5.0]), np.array([0.1]))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "culprit"),
+    [
+        ({"association": "nearest"}, "association"),
+        ({"gate_accept": 20.0, "gate_new": 10.0}, "gate"),
+        ({"exact_weight": True, "name": "fastslam2"}, "exact_weight"),
+    ],
+)
+def test_bad_association_options(kwargs, culprit):
+    with pytest.raises(ValueError, match=culprit):
+        make_ml(**kwargs)
