@@ -7,7 +7,7 @@ runs any :class:`Estimator` over a :class:`slam_env.EpisodeLog`.
 
 from agents import gwi, models
 from agents.estimator import Estimator, SLAMEstimate, check_observation
-from agents.fastslam import PRESETS, SLOTS, FastSLAM, Plan, from_log_config, make
+from agents.fastslam import PRESETS, SLOTS, FastSLAM, Plan, for_log, from_log_config, make
 from agents.replay import RunResult, replay
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "RunResult",
     "SLAMEstimate",
     "check_observation",
+    "for_log",
     "from_log_config",
     "gwi",
     "make",

@@ -22,7 +22,9 @@ __all__ = [
     "BicycleModel",
     "MotionModel",
     "RangeBearingModel",
+    "TruckModel",
     "UnicycleModel",
+    "motion_model_for",
 ]
 
 
@@ -124,6 +126,80 @@ class UnicycleModel:
 
 
 @dataclasses.dataclass(frozen=True)
+class TruckModel:
+    """The Victoria Park utility truck, laser-centred (the dataset's kinematic model).
+
+    With ``Vc = V / (1 - tan(G) H / L)``:
+    ``x' = x + dt (Vc cos(phi) - Vc / L tan(G) (a sin(phi) + b cos(phi)))``,
+    ``y' = y + dt (Vc sin(phi) + Vc / L tan(G) (a cos(phi) - b sin(phi)))``,
+    ``phi' = wrap(phi + dt Vc tan(G) / L)``; control (V [m/s] at the encoder, G [rad]).
+
+    Parameters
+    ----------
+    wheelbase : float
+        L [m] (2.83).
+    encoder_offset : float
+        H [m], the encoder's offset from the rear axle's centre line (0.76).
+    laser_x, laser_y : float
+        a, b [m], the laser's position relative to the rear axle as the dataset notes give
+        it (a = 0.95, b = 0.5; published UFastSLAM code uses a = 3.78).
+    """
+
+    wheelbase: float = 2.83
+    encoder_offset: float = 0.76
+    laser_x: float = 0.95
+    laser_y: float = 0.5
+    control_dim: int = 2
+
+    def _terms(self, pose: np.ndarray, control: np.ndarray):
+        v = control[..., 0]
+        tan_g = np.tan(control[..., 1])
+        vc = v / (1.0 - tan_g * self.encoder_offset / self.wheelbase)
+        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        return v, tan_g, vc, c, s
+
+    def step(self, pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarray:
+        """Move poses (..., 3) with controls (..., 2) over dt [s]."""
+        pose, control = np.asarray(pose, dtype=np.float64), np.asarray(control, dtype=np.float64)
+        _, tan_g, vc, c, s = self._terms(pose, control)
+        a, b, L = self.laser_x, self.laser_y, self.wheelbase
+        turn = vc / L * tan_g
+        return np.stack(
+            [
+                pose[..., 0] + dt * (vc * c - turn * (a * s + b * c)),
+                pose[..., 1] + dt * (vc * s + turn * (a * c - b * s)),
+                wrap_angle(pose[..., 2] + dt * turn),
+            ],
+            axis=-1,
+        )
+
+    def jacobians(self, pose: np.ndarray, control: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """d pose'/d pose (..., 3, 3) and d pose'/d (V, G) (..., 3, 2)."""
+        pose, control = np.asarray(pose, dtype=np.float64), np.asarray(control, dtype=np.float64)
+        v, tan_g, vc, c, s = self._terms(pose, control)
+        a, b, L, H = self.laser_x, self.laser_y, self.wheelbase, self.encoder_offset
+        turn = vc / L * tan_g
+        shape = np.broadcast_shapes(pose.shape[:-1], control.shape[:-1])
+        fs = np.zeros((*shape, 3, 3))
+        fs[..., 0, 0] = fs[..., 1, 1] = fs[..., 2, 2] = 1.0
+        fs[..., 0, 2] = dt * (-vc * s - turn * (a * c - b * s))
+        fs[..., 1, 2] = dt * (vc * c + turn * (-a * s - b * c))
+        # derivatives of vc and turn with respect to V and G
+        denom = 1.0 - tan_g * H / L
+        sec2 = 1.0 + tan_g**2
+        dvc_dv = 1.0 / denom
+        dvc_dg = v * (H / L) * sec2 / denom**2
+        dturn_dv = dvc_dv * tan_g / L
+        dturn_dg = (dvc_dg * tan_g + vc * sec2) / L
+        fu = np.zeros((*shape, 3, 2))
+        for j, (dvc, dturn) in enumerate(((dvc_dv, dturn_dv), (dvc_dg, dturn_dg))):
+            fu[..., 0, j] = dt * (dvc * c - dturn * (a * s + b * c))
+            fu[..., 1, j] = dt * (dvc * s + dturn * (a * c - b * s))
+            fu[..., 2, j] = dt * dturn
+        return fs, fu
+
+
+@dataclasses.dataclass(frozen=True)
 class RangeBearingModel:
     """Range and bearing from a pose to a point landmark, and the inverse.
 
@@ -183,3 +259,20 @@ class RangeBearingModel:
         jac[..., 0, 0], jac[..., 0, 1] = c, -r * s
         jac[..., 1, 0], jac[..., 1, 1] = s, r * c
         return jac
+
+
+def motion_model_for(metadata: dict, wheelbase: float = 4.0) -> MotionModel:
+    """The motion model a log was recorded with (``metadata["motion_model"]``, default bicycle).
+
+    ``"bicycle"``: :class:`BicycleModel` with ``wheelbase``; ``"unicycle"``:
+    :class:`UnicycleModel`; ``"truck"``: :class:`TruckModel` with the
+    parameters in ``metadata["truck"]``.
+    """
+    kind = metadata.get("motion_model", "bicycle")
+    if kind == "bicycle":
+        return BicycleModel(wheelbase)
+    if kind == "unicycle":
+        return UnicycleModel()
+    if kind == "truck":
+        return TruckModel(**metadata.get("truck", {}))
+    raise ValueError(f"unknown motion_model {kind!r} in the log's metadata; expected bicycle, unicycle or truck")

@@ -9,7 +9,7 @@ from agents.fastslam.particles import (
     stratified_resample,
     systematic_resample,
 )
-from agents.fastslam.presets import PRESETS, from_log_config, make
+from agents.fastslam.presets import PRESETS, for_log, from_log_config, make
 
 __all__ = [
     "PRESETS",
@@ -19,6 +19,7 @@ __all__ = [
     "ParticleSet",
     "Plan",
     "effective_sample_size",
+    "for_log",
     "from_log_config",
     "make",
     "normalise_log_weights",

@@ -251,17 +251,26 @@ class FastSLAM:
             self.update(*scan)
 
     def predict(self, control: np.ndarray, dt: float, *, _record: bool = True) -> None:
-        """Propagate every particle with the odometry ``control`` over ``dt`` [s] (Eqs. 4-5)."""
+        """Propagate every particle with the odometry ``control`` over ``dt`` [s] (Eqs. 4-5).
+
+        ``control_noise_cov`` is the odometry noise over a step of the nominal
+        ``dt``; a step of another duration uses it times ``nominal dt / dt``
+        (white noise in continuous time), so irregular time stamps (real logs)
+        add the right amount of uncertainty per second.
+        """
         ps = self._require_reset()
         control = np.asarray(control, dtype=np.float64)
         if control.shape != (self.motion_model.control_dim,) or not np.all(np.isfinite(control)):
             raise ValueError(f"control must be {self.motion_model.control_dim} finite numbers, got {control!r}")
+        if not (math.isfinite(dt) and dt >= 0):
+            raise ValueError(f"dt must be a finite duration >= 0 [s], got {dt!r}")
         if dt > 0:
+            scale = self.dt / dt
             if self.plan.samples_motion:
-                noisy = control + self.rng.standard_normal((ps.n, control.size)) @ self._control_sqrt.T
-                ps.poses = self.motion_model.step(ps.poses, noisy, dt)
+                noise = self.rng.standard_normal((ps.n, control.size)) @ self._control_sqrt.T
+                ps.poses = self.motion_model.step(ps.poses, control + math.sqrt(scale) * noise, dt)
             else:
-                self._predict_proposal(ps, control, dt)
+                self._predict_proposal(ps, control, dt, self.control_noise_cov * scale)
         if _record:
             self._path.append(ps.pose_mean())
 
@@ -312,14 +321,14 @@ class FastSLAM:
         }
 
     # ----------------------------------------------------------- the steps
-    def _predict_proposal(self, ps: ParticleSet, control: np.ndarray, dt: float) -> None:
+    def _predict_proposal(self, ps: ParticleSet, control: np.ndarray, dt: float, control_cov: np.ndarray) -> None:
         n, c = ps.n, control.size
         mean = np.empty((n, 3 + c))
         mean[:, :3] = ps.poses
         mean[:, 3:] = control
         cov = np.zeros((n, 3 + c, 3 + c))
         cov[:, :3, :3] = ps.pose_covs
-        cov[:, 3:, 3:] = self.control_noise_cov
+        cov[:, 3:, 3:] = control_cov
         model = self.motion_model
 
         def f(a: np.ndarray) -> np.ndarray:
@@ -347,7 +356,7 @@ class FastSLAM:
             if self.association == "known":
                 slots, status = self._associate_known(ps, int(ids[k]), new_this_scan)
             else:
-                slots, status = self._associate_ml(ps, z[k], matched)
+                slots, status, best_log_likelihood = self._associate_ml(ps, z[k], matched)
             update = status == UPDATE
             if update.any():
                 rows = np.flatnonzero(update)
@@ -355,7 +364,9 @@ class FastSLAM:
                 if not self.plan.samples_motion:
                     log_w[rows] += self._proposal_update(ps, rows, slots[rows], z[k])
             if self.association == "ml":
-                log_w[~update] += self.new_landmark_log_likelihood
+                log_w[status == NEW] += self.new_landmark_log_likelihood
+                discard = status == DISCARD
+                log_w[discard] += best_log_likelihood[discard]
             decisions.append((k, slots, status))
         if not self.plan.samples_motion:
             proposal = (ps.poses.copy(), ps.pose_covs.copy())
@@ -399,7 +410,12 @@ class FastSLAM:
         Mahalanobis distances use the linearised innovation covariance
         Hs P Hs^T + Hm Sigma Hm^T + R. Below ``gate_accept`` the measurement
         updates that landmark; above ``gate_new`` it starts a new one; in between
-        it is discarded.
+        it is discarded (and weighted by the likelihood of its best association,
+        as known association would weight it).
+
+        Returns
+        -------
+        slots (N,), status (N,), best_log_likelihood (N,)
         """
         n = ps.n
         status = np.full(n, NEW, dtype=np.int8)
@@ -408,7 +424,7 @@ class FastSLAM:
             matched.resize((n, ps.capacity), refcheck=False)
         cols = np.flatnonzero(ps.exists.any(axis=0))
         if not cols.size:
-            return slots, status
+            return slots, status, np.zeros(n)
         model = self.measurement_model
         mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
         poses = ps.poses[:, None, :]
@@ -426,18 +442,29 @@ class FastSLAM:
         available = ps.exists[:, cols] & ~matched[:, cols]
         d2 = np.where(available & np.isfinite(d2), d2, np.inf)
         best = np.argmin(d2, axis=1)
-        d2_best = d2[np.arange(n), best]
+        rows = np.arange(n)
+        d2_best = d2[rows, best]
         slots = cols[best]
         status[d2_best < self.gate_accept] = UPDATE
-        status[(d2_best >= self.gate_accept) & (d2_best <= self.gate_new)] = DISCARD
-        return slots, status
+        discard = (d2_best >= self.gate_accept) & (d2_best <= self.gate_new)
+        status[discard] = DISCARD
+        # the likelihood of the best association, which a discarded measurement is weighted by
+        s_best = s[rows, best]
+        det = s_best[:, 0, 0] * s_best[:, 1, 1] - s_best[:, 0, 1] * s_best[:, 1, 0]
+        best_log_likelihood = np.where(
+            np.isfinite(d2_best), -0.5 * d2_best - math.log(2 * math.pi) - 0.5 * np.log(np.abs(det)), 0.0
+        )
+        return slots, status, best_log_likelihood
 
     def _update_existence(self, ps: ParticleSet, matched: np.ndarray) -> None:
-        """Existence counters: +1 when matched, -1 when expected in view but missed; drop below 0.
+        """Existence counters: +1 when matched, -1 when expected in view but missed.
 
-        "In view" keeps a 5% margin inside the range and the field of view, so
-        that a landmark the pose error puts just outside the sensor's reach is
-        not charged for being missed.
+        A landmark is removed when its counter falls below zero, and a tentative
+        one (seen in a single scan so far) as soon as a scan does not confirm it,
+        in view or not: false detections are not seen twice, and one that left
+        the field of view would otherwise never be charged. "In view" keeps a 5%
+        margin inside the range and the field of view, so that a landmark the
+        pose error puts just outside the sensor's reach is not charged.
         """
         cols = np.flatnonzero(ps.exists.any(axis=0))
         if not cols.size:
@@ -447,9 +474,11 @@ class FastSLAM:
         exists = ps.exists[:, cols]
         hit = matched[:, cols] & exists
         miss = in_view & exists & ~matched[:, cols]
-        counter = ps.existence[:, cols] + hit.astype(np.int32) - miss.astype(np.int32)
+        before = ps.existence[:, cols]
+        tentative_unconfirmed = exists & ~matched[:, cols] & (before == 1)
+        counter = before + hit.astype(np.int32) - miss.astype(np.int32)
         ps.existence[:, cols] = counter
-        ps.exists[:, cols] = exists & (counter >= 0)
+        ps.exists[:, cols] = exists & (counter >= 0) & ~tentative_unconfirmed
 
     def _proposal_update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Eqs. 6-8 for one re-observed landmark of the particles ``rows``; returns Eq. 9's terms."""

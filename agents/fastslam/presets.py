@@ -9,9 +9,9 @@ import numpy as np
 
 from agents.fastslam.filter import FastSLAM, Plan
 from agents.gwi import CubatureRule, Linearization, UnscentedTransform
-from agents.models import BicycleModel
+from agents.models import BicycleModel, motion_model_for
 
-__all__ = ["PRESETS", "make"]
+__all__ = ["PRESETS", "for_log", "from_log_config", "make"]
 
 
 def fastslam1_plan(**_: Any) -> Plan:
@@ -173,3 +173,10 @@ def from_log_config(name: str, config: Any, n_landmarks: int = 64, **kwargs: Any
     kwargs.setdefault("sensor_range", config.max_range)
     kwargs.setdefault("field_of_view", config.field_of_view)
     return make(name, **kwargs)
+
+
+def for_log(name: str, log: Any, **kwargs: Any) -> FastSLAM:
+    """:func:`make` for an :class:`slam_env.EpisodeLog`: its config, its landmark count and the
+    motion model it was recorded with (``log.metadata["motion_model"]``)."""
+    kwargs.setdefault("motion_model", motion_model_for(log.metadata, log.config.wheelbase))
+    return from_log_config(name, log.config, max(len(log.true_landmarks), 1), **kwargs)

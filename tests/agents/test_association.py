@@ -26,7 +26,7 @@ def make_ml(**kw):
     return agents.make(options.pop("name", "hybrid"), n_particles=options.pop("n", 50), seed=0, **options)
 
 
-def drive(est, scans, rng, extra=None):
+def drive(est, scans, rng, extra=None, omit=None):
     """Drive straight along +x; every 8 steps a scan of the visible landmarks (ids -1)."""
     model = RangeBearingModel()
     pose = np.zeros(3)
@@ -37,6 +37,8 @@ def drive(est, scans, rng, extra=None):
             est.predict(np.array([3.0, 0.0]) + rng.normal(size=2) * [0.1, np.radians(1)], 0.025)
         z = model.predict(np.broadcast_to(pose, (len(LANDMARKS), 3)), LANDMARKS)
         visible = (z[:, 0] < 30) & (np.abs(z[:, 1]) < np.pi / 2)
+        if omit is not None and s in omit:
+            visible[omit[s]] = False
         z = z[visible] + rng.normal(size=(visible.sum(), 2)) * [SIGMA_R, SIGMA_B]
         if extra is not None and s in extra:
             z = np.vstack([z, extra[s]])
@@ -57,13 +59,24 @@ def test_ml_association_maps_each_landmark_once(rng):
 def test_a_false_detection_is_created_then_removed():
     clutter = {5: np.array([[8.0, 0.3]])}  # one false detection, 8 m ahead, in scan 5 only
     counts = []
-    for scans in (5, 6, 7, 8):  # identical histories (same seeds), cut after each scan
+    for scans in (5, 6, 7):  # identical histories (same seeds), cut after each scan
         est = make_ml()
         drive(est, scans, np.random.default_rng(7), extra=clutter)
         counts.append(len(est.estimate().landmark_ids))
-    before, created, one_miss, two_misses = counts
-    assert created == before + 1 and one_miss == created  # matched once, missed once: kept
-    assert two_misses == before  # missed twice while in view: removed
+    before, created, next_scan = counts
+    assert created == before + 1
+    assert next_scan == before  # not confirmed by the next scan: removed
+
+
+def test_a_confirmed_landmark_survives_a_missed_detection():
+    est = make_ml()
+    # landmark 0 (10 m ahead, 6 m left) is confirmed in scans 0-9, then missed in scan 10
+    drive(est, 11, np.random.default_rng(7), omit={10: [0]})
+    assert len(est.estimate().landmark_ids) == len(LANDMARKS)
+    est = make_ml()
+    drive(est, 12, np.random.default_rng(7), omit={10: [0], 11: [0]})
+    # missed twice in view after many confirmations: still there (the counter is high)
+    assert len(est.estimate().landmark_ids) == len(LANDMARKS)
 
 
 def test_each_landmark_is_matched_at_most_once_per_scan():
@@ -110,3 +123,26 @@ def test_known_association_skips_unassociated_measurements():
 def test_bad_association_options(kwargs, culprit):
     with pytest.raises(ValueError, match=culprit):
         make_ml(**kwargs)
+
+
+# 1.5 x the 10-seed maxima of benchmarks/bench_association.py (benchmarks/results/association.json):
+# ml: path 1.28 m, final map 2.08 m, 4 spurious; with clutter: path 1.37 m, map 1.21 m, 3 spurious.
+ML_BOUNDS = {"ml": (1.9, 3.1, 6), "ml_clutter": (2.1, 1.8, 5)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(3))
+def test_ml_association_converges_on_paper41_with_hidden_ids_and_clutter(seed):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from bench_association import one_seed
+
+    row = one_seed(seed)
+    for label, (path_bound, map_bound, spurious_bound) in ML_BOUNDS.items():
+        r = row[label]
+        assert r["position_error_mean"] < path_bound, (label, r)
+        assert r["landmark_error_final"] < map_bound, (label, r)
+        assert r["spurious"] <= spurious_bound, (label, r)
+        assert r["landmarks"] >= 41 - 2  # nearly every landmark mapped

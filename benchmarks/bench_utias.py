@@ -1,0 +1,88 @@
+"""UTIAS MRCLAM Dataset 6, robots 1-5: ATE and landmark RMSE of dead reckoning and three
+estimators (100 particles), with known and with estimated (ML) association.
+
+Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2]``; writes
+benchmarks/results/utias.json and prints a Markdown table (the README's).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from agents.compare.run_cli import build, evaluate
+from agents.replay import replay
+from slam_env.datasets import load_utias
+
+DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "utias_mrclam" / "MRCLAM_Dataset6"
+ESTIMATORS = ("deadreckoning", "fastslam2", "ufastslam", "hybrid")
+
+
+def one_robot(task: tuple[str, int]) -> list[dict]:
+    path, robot = task
+    log = load_utias(path, robot)
+    rows = []
+    for association in ("known", "ml"):
+        for name in ESTIMATORS:
+            if name == "deadreckoning" and association == "ml":
+                continue
+            options = argparse.Namespace(particles=100, estimator_seed=1, association=association)
+            est = build(name, log, options)
+            result = replay(est, log)
+            m = evaluate(log, result, est.estimate())
+            rows.append(
+                {
+                    "robot": robot,
+                    "estimator": name,
+                    "association": association,
+                    "ate_m": m.get("ate_m"),
+                    "landmark_rmse_m": m.get("landmark_rmse_m"),
+                    "map_ospa_m": m.get("map_ospa_m"),
+                    "landmarks": m["landmarks"],
+                    "wall_time_s": m["wall_time_s"],
+                    "log_duration_s": float(log.times[-1]),
+                }
+            )
+    return rows
+
+
+def main(path: Path = DEFAULT_PATH, jobs: int = 2) -> list[dict]:
+    with ProcessPoolExecutor(jobs) as pool:
+        rows = [r for part in pool.map(one_robot, [(str(path), k) for k in range(1, 6)]) for r in part]
+    out = Path(__file__).parent / "results" / "utias.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(rows, indent=1) + "\n")
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    lines = [
+        "| estimator | association | ATE [m], robots 1-5 | mean ATE [m] | landmark RMSE [m] (map OSPA for ml) | "
+        "wall time per robot [s] |",
+        "|---|---|---|---:|---:|---:|",
+    ]
+    for association in ("known", "ml"):
+        for name in ESTIMATORS:
+            sel = [r for r in rows if r["estimator"] == name and r["association"] == association]
+            if not sel:
+                continue
+            ate = [r["ate_m"] for r in sel]
+            key = "landmark_rmse_m" if association == "known" else "map_ospa_m"
+            lm = np.mean([r[key] for r in sel])
+            lines.append(
+                f"| {name} | {association} | {', '.join(f'{a:.2f}' for a in ate)} | {np.mean(ate):.3f} | {lm:.3f} "
+                f"| {np.mean([r['wall_time_s'] for r in sel]):.1f} |"
+            )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--path", type=Path, default=DEFAULT_PATH)
+    parser.add_argument("--jobs", type=int, default=2)
+    args = parser.parse_args()
+    print(table(main(args.path, args.jobs)))

@@ -1,0 +1,17 @@
+"""Loaders of real datasets into :class:`slam_env.EpisodeLog`."""
+
+from slam_env.datasets.text import DatasetError, read_table
+from slam_env.datasets.utias import UTIAS_NOISE, UTIAS_SENSOR, load_utias
+from slam_env.datasets.victoria import VICTORIA_NOISE, VICTORIA_SENSOR, VICTORIA_TRUCK, load_victoria
+
+__all__ = [
+    "UTIAS_NOISE",
+    "UTIAS_SENSOR",
+    "VICTORIA_NOISE",
+    "VICTORIA_SENSOR",
+    "VICTORIA_TRUCK",
+    "DatasetError",
+    "load_utias",
+    "load_victoria",
+    "read_table",
+]

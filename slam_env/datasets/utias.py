@@ -1,0 +1,145 @@
+"""UTIAS Multi-Robot Cooperative Localization and Mapping (MRCLAM) datasets (Leung et al., IJRR 2011).
+
+Five robots in an indoor area with 15 barcoded landmarks and motion-capture
+ground truth. Each robot's unicycle odometry (v [m/s], w [rad/s]) and its
+range-bearing measurements of barcodes load into an :class:`~slam_env.EpisodeLog`:
+barcodes are mapped through ``Barcodes.dat`` to landmark ids 0-14 (subjects
+6-20), measurements of other robots (subjects 1-5) and of unknown barcodes are
+dropped (and counted), and the ground-truth poses and landmarks are attached.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from slam_env.config import EnvConfig, NoiseConfig, SensorConfig
+from slam_env.datasets.text import DatasetError, read_table
+from slam_env.datasets.timeline import merge_timeline
+from slam_env.geometry import wrap_angle
+from slam_env.log import EpisodeLog
+
+__all__ = ["UTIAS_NOISE", "UTIAS_SENSOR", "load_utias"]
+
+FIRST_LANDMARK_SUBJECT = 6
+ROBOT_SUBJECTS = range(1, 6)
+
+#: Default noise of the filters on MRCLAM, from Dataset 6 robot 1 against its ground truth:
+#: 1-s averages of the odometry differ from the motion capture by 0.0125 m/s and 0.035 rad/s
+#: (0.1 m/s and 0.29 rad/s per sample at the ~67 Hz odometry rate, rounded up here); range and
+#: bearing residuals have robust standard deviations of 0.079 m and 0.011 rad (inflated for the
+#: 0.04 m range bias and for outliers). ``sigma_g`` is the angular-velocity noise [rad/s] of
+#: the unicycle model.
+UTIAS_NOISE = NoiseConfig(sigma_v=0.1, sigma_g=0.3, sigma_r=0.1, sigma_b=0.03)
+#: The robots' camera: measurements reach 8.6 m and +/- 33 deg in Dataset 6.
+UTIAS_SENSOR = SensorConfig(max_range=9.0, field_of_view=math.radians(66.0), scan_every=1)
+
+
+def _interpolate_poses(gt: np.ndarray, times: np.ndarray) -> np.ndarray:
+    order = np.argsort(gt[:, 0], kind="stable")
+    gt = gt[order]
+    heading = np.unwrap(gt[:, 3])
+    out = np.column_stack(
+        [
+            np.interp(times, gt[:, 0], gt[:, 1]),
+            np.interp(times, gt[:, 0], gt[:, 2]),
+            wrap_angle(np.interp(times, gt[:, 0], heading)),
+        ]
+    )
+    out[(times < gt[0, 0]) | (times > gt[-1, 0])] = np.nan
+    return out
+
+
+def load_utias(path: str | Path, robot: int = 1, *, noise: NoiseConfig = UTIAS_NOISE) -> EpisodeLog:
+    """Load one robot of a MRCLAM dataset folder.
+
+    Parameters
+    ----------
+    path : path
+        A ``MRCLAM_DatasetN`` folder (``Barcodes.dat``, ``Landmark_Groundtruth.dat``,
+        ``RobotN_Odometry.dat``, ``RobotN_Measurement.dat``, ``RobotN_Groundtruth.dat``).
+    robot : int
+        1 to 5.
+    noise : NoiseConfig
+        The filters' noise (the log's ``config.noise``); see :data:`UTIAS_NOISE`.
+
+    Returns
+    -------
+    EpisodeLog
+        Times in seconds from the first odometry sample; ``metadata`` holds
+        ``motion_model="unicycle"``, the dataset, the robot and the counts of
+        dropped measurements.
+
+    Raises
+    ------
+    FileNotFoundError, DatasetError
+        For a missing file, a truncated line or a non-numeric field (naming the
+        file and line), or a folder that is not a MRCLAM dataset.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"UTIAS dataset folder {folder} does not exist")
+    if not (folder / "Barcodes.dat").exists() or not (folder / "Landmark_Groundtruth.dat").exists():
+        raise DatasetError(
+            f"{folder} is not a UTIAS MRCLAM dataset folder (no Barcodes.dat / Landmark_Groundtruth.dat)"
+        )
+    if robot not in ROBOT_SUBJECTS:
+        raise ValueError(f"robot must be 1 to 5, got {robot!r}")
+    barcodes = read_table(folder / "Barcodes.dat", 2).astype(np.int64)
+    landmarks = read_table(folder / "Landmark_Groundtruth.dat", 5)
+    odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
+    measurements = read_table(folder / f"Robot{robot}_Measurement.dat", 4)
+    groundtruth = read_table(folder / f"Robot{robot}_Groundtruth.dat", 4)
+
+    subject_of_barcode = {int(b): int(s) for s, b in barcodes}
+    order = np.argsort(landmarks[:, 0], kind="stable")
+    landmarks = landmarks[order]
+    subjects = landmarks[:, 0].astype(np.int64)
+    landmark_id = {int(s): i for i, s in enumerate(subjects)}
+
+    t0 = float(odometry[0, 0])
+    odometry = odometry[np.argsort(odometry[:, 0], kind="stable")]
+    measurements = measurements[np.argsort(measurements[:, 0], kind="stable")]
+    subject = np.array([subject_of_barcode.get(int(b), -1) for b in measurements[:, 1]])
+    is_robot = np.isin(subject, list(ROBOT_SUBJECTS))
+    is_landmark = np.isin(subject, subjects)
+    kept = measurements[is_landmark]
+    ids = np.array([landmark_id[int(s)] for s in subject[is_landmark]], dtype=np.int64)
+    scan_times, first = np.unique(kept[:, 0], return_index=True)
+    bounds = np.append(first, len(kept))
+    scans = [slice(bounds[i], bounds[i + 1]) for i in range(len(scan_times))]
+    groundtruth[:, 0] -= t0
+
+    def truth(times: np.ndarray) -> np.ndarray:
+        return _interpolate_poses(groundtruth, times)
+
+    odo_times = odometry[:, 0] - t0
+    initial = truth(np.array([0.0]))[0]
+    if not np.all(np.isfinite(initial)):
+        initial = groundtruth[np.argmin(np.abs(groundtruth[:, 0])), 1:4]
+    return merge_timeline(
+        odo_times,
+        odometry[:, 1:3],
+        scan_times - t0,
+        [ids[s] for s in scans],
+        [kept[s, 2] for s in scans],
+        [kept[s, 3] for s in scans],
+        truth=truth,
+        initial_pose=initial,
+        true_landmarks=landmarks[:, 1:3],
+        # the nominal step is the odometry period: the filters scale Q by nominal / actual duration
+        config=EnvConfig(dt=float(np.median(np.diff(odo_times))), sensor=UTIAS_SENSOR, noise=noise),
+        name=f"utias/{folder.name}/robot{robot}",
+        metadata={
+            "source": "utias",
+            "dataset": folder.name,
+            "robot": robot,
+            "motion_model": "unicycle",
+            "time_offset_s": t0,
+            "dropped_robot_measurements": int(is_robot.sum()),
+            "dropped_unknown_barcodes": int((~is_robot & ~is_landmark).sum()),
+            "landmark_subjects": subjects.tolist(),
+        },
+    )

@@ -1,0 +1,154 @@
+"""Dataset loaders on small excerpts written here, on the real files, and on broken input."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slam_env.datasets import DatasetError, load_utias, load_victoria
+
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "data"
+UTIAS_REAL = SHARED / "utias_mrclam" / "MRCLAM_Dataset6"
+VICTORIA_REAL = SHARED / "victoria_park"
+HEADER = "# UTIAS Multi-Robot Cooperative Localization and Mapping Dataset\r\n# produced by a test\r\n# Format\r\n"
+
+
+def write(path: Path, rows: list[str]) -> None:
+    path.write_bytes((HEADER + "".join(r + " \r\n" for r in rows)).encode())
+
+
+@pytest.fixture
+def utias_excerpt(tmp_path):
+    d = tmp_path / "MRCLAM_Dataset9"
+    d.mkdir()
+    write(d / "Barcodes.dat", ["  1 \t   5", "  2 \t  14", "  6 \t  72", "  7 \t  27"])
+    write(d / "Landmark_Groundtruth.dat", ["  7 \t 2.0 \t 1.0 \t 0.0 \t 0.0", "  6 \t 1.0 \t -1.0 \t 0.0 \t 0.0"])
+    write(d / "Robot1_Odometry.dat", [f"{100 + 0.1 * k:.3f} \t 0.5 \t 0.1" for k in range(11)])
+    write(
+        d / "Robot1_Measurement.dat",
+        [
+            "100.25 \t 72 \t 1.5 \t -0.7",  # landmark subject 6 -> id 0
+            "100.25 \t 14 \t 2.0 \t 0.1",  # robot 2: dropped
+            "100.55 \t 27 \t 2.2 \t 0.4",  # landmark subject 7 -> id 1
+            "100.55 \t 99 \t 3.0 \t 0.0",  # unknown barcode: dropped
+        ],
+    )
+    write(d / "Robot1_Groundtruth.dat", ["99.9 \t 0.0 \t 0.0 \t 0.0", "101.1 \t 1.2 \t 0.0 \t 0.24"])
+    return d
+
+
+def test_utias_excerpt(utias_excerpt):
+    log = load_utias(utias_excerpt, 1)
+    assert log.metadata["motion_model"] == "unicycle"
+    assert log.metadata["dropped_robot_measurements"] == 1 and log.metadata["dropped_unknown_barcodes"] == 1
+    np.testing.assert_array_equal(log.true_landmarks, [[1.0, -1.0], [2.0, 1.0]])  # sorted by subject
+    assert log.n_scans == 2
+    np.testing.assert_array_equal(log.scan_ids, [0, 1])
+    np.testing.assert_allclose(log.times[log.scan_steps], [0.25, 0.55], atol=1e-9)  # exact scan times
+    assert log.times[-1] == pytest.approx(1.0)
+    # the steps split the odometry at the scan times; the control is the command in force
+    np.testing.assert_allclose(log.odometry, np.tile([0.5, 0.1], (len(log.times), 1)))
+    np.testing.assert_allclose(log.dts.sum(), 1.0)
+    # ground truth is interpolated at the step times (x from 0 at 99.9 s to 1.2 at 101.1 s)
+    np.testing.assert_allclose(log.true_poses[log.scan_steps[0]], [0.35, 0.0, 0.07], atol=1e-9)
+    np.testing.assert_allclose(log.initial_pose, [0.1, 0.0, 0.02], atol=1e-9)
+
+
+def test_utias_errors(utias_excerpt):
+    with pytest.raises(FileNotFoundError, match="Robot3_Odometry"):
+        load_utias(utias_excerpt, 3)
+    with pytest.raises(ValueError, match="robot"):
+        load_utias(utias_excerpt, 7)
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        load_utias(utias_excerpt / "nowhere", 1)
+    with pytest.raises(DatasetError, match="not a UTIAS"):
+        load_utias(utias_excerpt.parent, 1)
+    odometry = utias_excerpt / "Robot1_Odometry.dat"
+    good = odometry.read_bytes()
+    odometry.write_bytes(good + b"101.2 \t 0.5\r\n")  # a truncated last line
+    with pytest.raises(DatasetError, match=r"Robot1_Odometry\.dat, line 15: expected 3 fields"):
+        load_utias(utias_excerpt, 1)
+    odometry.write_bytes(good + b"101.2 \t fast \t 0.1\r\n")
+    with pytest.raises(DatasetError, match=r"Robot1_Odometry\.dat, line 15: a field is not a number"):
+        load_utias(utias_excerpt, 1)
+
+
+@pytest.fixture
+def victoria_excerpt(tmp_path):
+    from scipy.io import savemat
+
+    d = tmp_path / "vp"
+    d.mkdir()
+    t = np.arange(0, 2000, 25)  # 2 s of dead reckoning at 40 Hz [ms]
+    savemat(
+        d / "aa3_dr.mat", {"time": t[:, None], "speed": np.full((len(t), 1), 2.0), "steering": np.zeros((len(t), 1))}
+    )
+    gps_t = np.array([100, 300, 1700])  # a 1.4 s gap
+    savemat(
+        d / "aa3_gpsx.mat",
+        {"timeGps": gps_t[:, None], "Lo_m": np.array([[0.2], [0.6], [3.4]]), "La_m": np.array([[0.0], [0.1], [0.0]])},
+    )
+    dist = np.zeros((3, 18))
+    ang = np.zeros((3, 18))
+    dist[0, :2], ang[0, :2] = [10.0, 20.0], [math.pi / 2, math.pi]  # straight ahead, and to the left
+    dist[2, 0], ang[2, 0] = 5.0, 0.0  # to the right
+    np.savetxt(d / "ObservationDistance.txt", dist)
+    np.savetxt(d / "ObservationAngle.txt", ang)
+    np.savetxt(d / "lasersampling.txt", np.array([500.0, 1000.0, 1500.0]))
+    return d
+
+
+def test_victoria_excerpt(victoria_excerpt):
+    log = load_victoria(victoria_excerpt)
+    assert log.metadata["motion_model"] == "truck" and log.metadata["truck"]["wheelbase"] == 2.83
+    assert log.n_scans == 3 and len(log.scan_ids) == 3
+    assert np.all(log.scan_ids == -1)  # no ids: association must be estimated
+    np.testing.assert_allclose(log.scan_bearings, [0.0, math.pi / 2, -math.pi / 2])
+    np.testing.assert_allclose(log.times[log.scan_steps], [0.5, 1.0, 1.5])
+    has_fix = np.isfinite(log.true_poses[:, 0])
+    np.testing.assert_allclose(log.times[has_fix], [0.1, 0.3, 1.7])
+    np.testing.assert_allclose(log.true_poses[has_fix, :2], [[0.2, 0.0], [0.6, 0.1], [3.4, 0.0]])
+    assert np.all(np.isnan(log.true_poses[:, 2]))
+    assert log.metadata["gps_longest_gap_s"] == pytest.approx(1.4)
+
+
+def test_victoria_errors(victoria_excerpt, tmp_path):
+    with pytest.raises(DatasetError, match="not a Victoria Park"):
+        load_victoria(tmp_path / "vp" / "..")
+    (victoria_excerpt / "lasersampling.txt").write_text("500\n1000\n")
+    with pytest.raises(DatasetError, match="one row per laser scan"):
+        load_victoria(victoria_excerpt)
+    (victoria_excerpt / "aa3_gpsx.mat").unlink()
+    with pytest.raises(FileNotFoundError, match="aa3_gpsx"):
+        load_victoria(victoria_excerpt)
+
+
+needs_real = pytest.mark.skipif(not UTIAS_REAL.exists(), reason="shared/data is not beside the repository")
+
+
+@needs_real
+def test_utias_real_files():
+    log = load_utias(UTIAS_REAL, 1)
+    kept = len(log.scan_ids)
+    dropped = log.metadata["dropped_robot_measurements"] + log.metadata["dropped_unknown_barcodes"]
+    assert kept + dropped == 1946 - 4  # every measurement row: kept or dropped
+    assert log.metadata["dropped_robot_measurements"] > 0
+    assert log.true_landmarks.shape == (15, 2)
+    assert 880 < log.times[-1] < 900  # about 15 minutes [s]
+    assert 0.2 < log.scan_ranges.min() and log.scan_ranges.max() < 10.0  # metres
+    assert np.abs(log.scan_bearings).max() < 0.6  # radians
+    assert 0.75 < np.isfinite(log.true_poses).mean() < 0.85  # the motion capture stops before the odometry
+
+
+@pytest.mark.skipif(not VICTORIA_REAL.exists(), reason="shared/data is not beside the repository")
+def test_victoria_real_files():
+    log = load_victoria(VICTORIA_REAL)
+    assert log.n_scans + log.metadata["scans_outside_odometry"] == 7249
+    assert log.metadata["gps_fixes"] == 4466
+    assert 1540 < log.times[-1] < 1560  # about 1,550 s
+    assert log.scan_ranges.max() < 80.0  # metres
+    assert np.abs(log.scan_bearings).max() <= math.pi / 2 + 1e-9
+    assert log.metadata["gps_gaps_over_5s"] > 0  # the GPS has gaps
