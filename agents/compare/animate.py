@@ -20,6 +20,8 @@ def animate_run(
     """
     from PIL import Image
 
+    if config.dataset != "sim":
+        raise ValueError("--animate draws simulated runs only")
     noise = noise or config.noise[0]
     seed, spec = config.seeds[0], config.agents[-1]
     env = slam_env.LandmarkSLAMEnv(

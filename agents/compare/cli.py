@@ -32,6 +32,14 @@ def build_parser() -> argparse.ArgumentParser:
         "(defaults: the seed paper's study, paper41 at low and high noise, 10 runs, 100 particles).",
     )
     parser.add_argument("--scenario", default="paper41", help="built-in scenario name or JSON file (paper41)")
+    parser.add_argument(
+        "--dataset",
+        choices=["sim", "utias", "victoria"],
+        default="sim",
+        help="sim (default) simulates --scenario; utias runs robots --seed.. (1-5), victoria its one log",
+    )
+    parser.add_argument("--path", help="dataset folder for --dataset utias / victoria")
+    parser.add_argument("--association", choices=["known", "ml"], default=None, help="known (ml for victoria)")
     parser.add_argument("--noise", nargs="+", default=["low", "high"], help="noise presets (low high)")
     parser.add_argument("--runs", type=int, default=None, help="runs per noise level (10)")
     parser.add_argument("--particles", type=int, default=None, help="particles per estimator (100)")
@@ -54,19 +62,26 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 10)
+    dataset_runs = {"utias": 5, "victoria": 1}
+    default_runs = dataset_runs.get(args.dataset, QUICK["runs"] if args.quick else 10)
+    runs = args.runs if args.runs is not None else default_runs
     particles = args.particles if args.particles is not None else (QUICK["particles"] if args.quick else 100)
     if args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
     try:
+        dataset = args.dataset != "sim"
+        association = args.association or ("ml" if args.dataset == "victoria" else "known")
         config = ExperimentConfig(
             scenario=args.scenario,
-            noise=tuple(args.noise),
+            noise=(args.dataset,) if dataset else tuple(args.noise),
             runs=runs,
             particles=particles,
             agents=tuple(args.agents),
-            seed=args.seed,
+            seed=(args.seed if args.seed != 0 else 1) if args.dataset == "utias" else args.seed,
             loops=args.loops,
+            dataset=args.dataset,
+            path=args.path,
+            association=association,
         )
         for spec in config.agents:
             resolve_agent(spec)

@@ -29,6 +29,7 @@ import numpy as np
 import slam_env
 from agents.estimator import Estimator
 from agents.fastslam import PRESETS, from_log_config
+from agents.models import motion_model_for
 from agents.replay import RunResult, replay
 
 __all__ = [
@@ -70,9 +71,17 @@ class ExperimentConfig:
     agents : tuple of str
         Built-in names, or ``module:Class`` / ``path.py:Class`` plug-ins.
     seed : int
-        First seed; run r uses seed + r for the simulator.
+        First seed; run r uses seed + r for the simulator (for ``dataset="utias"``
+        the robot number: run r is robot seed + r).
     loops : int
         Laps of the route per run.
+    dataset : {"sim", "utias", "victoria"}
+        "sim" simulates ``scenario``; a dataset replays its log(s) instead, and
+        ``noise`` is then one label naming it.
+    path : str, optional
+        The dataset folder.
+    association : {"known", "ml"}
+        Data association of the built-in agents.
     """
 
     scenario: str = "paper41"
@@ -82,8 +91,18 @@ class ExperimentConfig:
     agents: tuple[str, ...] = DEFAULT_AGENTS
     seed: int = 0
     loops: int = 1
+    dataset: str = "sim"
+    path: str | None = None
+    association: str = "known"
 
     def __post_init__(self) -> None:
+        if self.dataset not in ("sim", "utias", "victoria"):
+            raise ValueError(f"dataset must be sim, utias or victoria, got {self.dataset!r}")
+        if self.association not in ("known", "ml"):
+            raise ValueError(f"association must be known or ml, got {self.association!r}")
+        if self.dataset != "sim":
+            self._check_dataset()
+            return
         if self.runs < 1:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if self.particles < 1:
@@ -100,6 +119,30 @@ class ExperimentConfig:
             raise ValueError(f"agents are listed twice: {list(self.agents)}")
         slam_env.load_scenario(self.scenario)
 
+    def _check_dataset(self) -> None:
+        if self.path is None or not Path(self.path).is_dir():
+            raise ValueError(f"dataset {self.dataset!r} needs path= an existing folder, got {self.path!r}")
+        if self.runs < 1 or self.particles < 1:
+            raise ValueError("runs and particles must be >= 1")
+        if len(self.noise) != 1:
+            raise ValueError("a dataset experiment has one log label in noise")
+        if self.dataset == "utias" and not (1 <= self.seed and self.seed + self.runs - 1 <= 5):
+            raise ValueError(f"utias runs are robots 1-5: seed {self.seed} and runs {self.runs} do not fit")
+        if self.dataset == "victoria" and self.runs != 1:
+            raise ValueError("victoria has one log: runs must be 1")
+
+    def load(self, noise: str, seed: int) -> slam_env.EpisodeLog:
+        """The log of one run: simulated, or the dataset's (robot ``seed`` for utias)."""
+        if self.dataset == "utias":
+            from slam_env.datasets import load_utias
+
+            return load_utias(self.path, seed)
+        if self.dataset == "victoria":
+            from slam_env.datasets import load_victoria
+
+            return load_victoria(self.path)
+        return slam_env.simulate(self.scenario, noise, seed=seed, loops=self.loops)
+
     @property
     def seeds(self) -> list[int]:
         """Simulator seeds of the runs."""
@@ -107,6 +150,17 @@ class ExperimentConfig:
 
     def identity(self) -> dict[str, Any]:
         """Everything a finished run depends on (not ``runs``: more runs extend an experiment)."""
+        if self.dataset != "sim":
+            return {
+                "format": _FORMAT,
+                "scenario": f"{self.dataset}:{Path(self.path).name}",
+                "dataset_path": str(Path(self.path).resolve()),
+                "noise": list(self.noise),
+                "particles": self.particles,
+                "agents": list(self.agents),
+                "seed": self.seed,
+                "association": self.association,
+            }
         scenario = slam_env.load_scenario(self.scenario)
         digest = hashlib.sha256(json.dumps(scenario.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
         return {
@@ -118,16 +172,18 @@ class ExperimentConfig:
             "agents": list(self.agents),
             "seed": self.seed,
             "loops": self.loops,
+            "association": self.association,
         }
 
 
-AgentFactory = Callable[[slam_env.EnvConfig, int, int, int], Estimator]
+AgentFactory = Callable[..., Estimator]
 
 
 def resolve_agent(spec: str) -> AgentFactory:
-    """A factory ``(config, n_landmarks, n_particles, seed) -> Estimator`` for an ``--agents`` entry.
+    """A factory ``(config, n_landmarks, n_particles, seed, metadata={}, association="known")``
+    returning an :class:`Estimator`, for an ``--agents`` entry.
 
-    Built-in names build the preset. ``module:Name`` and ``path.py:Name`` load
+    Built-in names build the preset with the motion model ``metadata`` names. ``module:Name`` and ``path.py:Name`` load
     ``Name`` (a class or a callable) and call it with those of ``config``,
     ``n_landmarks``, ``n_particles`` and ``seed`` that it accepts. The factory
     is tried once here, so a spec that does not give an :class:`Estimator`
@@ -139,8 +195,23 @@ def resolve_agent(spec: str) -> AgentFactory:
     """
     if spec in PRESETS:
 
-        def builtin(config: slam_env.EnvConfig, n_landmarks: int, n_particles: int, seed: int) -> Estimator:
-            return from_log_config(spec, config, n_landmarks, n_particles=n_particles, seed=seed)
+        def builtin(
+            config: slam_env.EnvConfig,
+            n_landmarks: int,
+            n_particles: int,
+            seed: int,
+            metadata: dict | None = None,
+            association: str = "known",
+        ) -> Estimator:
+            return from_log_config(
+                spec,
+                config,
+                n_landmarks,
+                n_particles=n_particles,
+                seed=seed,
+                association=association,
+                motion_model=motion_model_for(metadata or {}, config.wheelbase),
+            )
 
         return builtin
     if ":" not in spec:
@@ -171,8 +242,22 @@ def resolve_agent(spec: str) -> AgentFactory:
     except (TypeError, ValueError):
         accepted = set()
 
-    def plugin(config: slam_env.EnvConfig, n_landmarks: int, n_particles: int, seed: int) -> Estimator:
-        offered = {"config": config, "n_landmarks": n_landmarks, "n_particles": n_particles, "seed": seed}
+    def plugin(
+        config: slam_env.EnvConfig,
+        n_landmarks: int,
+        n_particles: int,
+        seed: int,
+        metadata: dict | None = None,
+        association: str = "known",
+    ) -> Estimator:
+        offered = {
+            "config": config,
+            "n_landmarks": n_landmarks,
+            "n_particles": n_particles,
+            "seed": seed,
+            "metadata": metadata or {},
+            "association": association,
+        }
         return target(**{k: v for k, v in offered.items() if k in accepted})
 
     try:
@@ -225,8 +310,8 @@ def _metrics(result: RunResult) -> dict[str, float]:
 
 def run_task(config: ExperimentConfig, noise: str, seed: int, out: Path) -> Path:
     """Simulate one episode, replay every agent on it, write the run file atomically."""
-    log = slam_env.simulate(config.scenario, noise, seed=seed, loops=config.loops)
-    n_landmarks = log.true_landmarks.shape[0]
+    log = config.load(noise, seed)
+    n_landmarks = max(log.true_landmarks.shape[0], 1)
     arrays: dict[str, np.ndarray] = {
         "times": log.times,
         "true_poses": log.true_poses,
@@ -236,7 +321,9 @@ def run_task(config: ExperimentConfig, noise: str, seed: int, out: Path) -> Path
     for index, spec in enumerate(config.agents):
         record: dict[str, Any] = {"agent": spec, "status": "ok", "metrics": {}, "diagnostics": {}}
         try:
-            estimator = resolve_agent(spec)(log.config, n_landmarks, config.particles, estimator_seed(seed, index))
+            estimator = resolve_agent(spec)(
+                log.config, n_landmarks, config.particles, estimator_seed(seed, index), log.metadata, config.association
+            )
             result = replay(estimator, log)
             metrics = _metrics(result)
             if not np.isfinite(metrics["position_error_mean"]):

@@ -14,6 +14,7 @@ import pytest
 from agents.compare import ExperimentConfig, load_records, run_experiment
 from agents.compare.cli import main
 from agents.compare.report import summarise
+from tests.slam_env.test_datasets import utias_excerpt  # noqa: F401  (a fixture)
 
 AGENT_KEYS = {
     "position_error_mean",
@@ -230,3 +231,28 @@ def test_python_dash_m_agents_is_the_cli():
 
     result = subprocess.run([sys.executable, "-m", "agents", "--help"], capture_output=True, text=True, check=True)
     assert "slam-compare" in result.stdout and "--quick" in result.stdout
+
+
+def test_slam_compare_runs_a_dataset(tmp_path, utias_excerpt):  # noqa: F811
+    out = tmp_path / "utias"
+    code = main(["--dataset", "utias", "--path", str(utias_excerpt), "--runs", "1", "--agents", "fastslam2",
+                 "hybrid", "--particles", "10", "--out", str(out), "--jobs", "1", "--no-progress"])  # fmt: skip
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["noise"]) == {"utias"} and summary["runs"] == 1
+    assert summary["noise"]["utias"]["agents"]["hybrid"]["position_error_mean"] >= 0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--dataset", "utias"], "needs path"),
+        (["--dataset", "utias", "--path", ".", "--runs", "6"], "robots 1-5"),
+        (["--dataset", "victoria", "--path", ".", "--runs", "2"], "runs must be 1"),
+    ],
+)
+def test_bad_dataset_options(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--out", str(tmp_path / "never"), "--no-progress"])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err

@@ -1,0 +1,67 @@
+"""slam-run on simulated and dataset logs."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from agents.compare.run_cli import main
+from tests.slam_env.test_datasets import utias_excerpt, victoria_excerpt  # noqa: F401  (fixtures)
+
+
+def test_sim_run_writes_metrics_and_picture(tmp_path, tiny_scenario):
+    out = tmp_path / "run"
+    code = main(["--scenario", tiny_scenario, "--compare", "deadreckoning", "fastslam2", "--particles", "20",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    fs2, dead = metrics["estimators"]["fastslam2"], metrics["estimators"]["deadreckoning"]
+    assert fs2["status"] == "ok" and fs2["landmarks"] == 8
+    assert fs2["ate_m"] < dead["ate_m"] or fs2["ate_m"] < 0.5
+    assert math.isfinite(fs2["landmark_rmse_m"]) and math.isfinite(fs2["map_ospa_m"])
+    assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_hidden_ids_default_to_ml_association(tmp_path, tiny_scenario):
+    out = tmp_path / "run"
+    assert main(["--scenario", tiny_scenario, "--hide-ids", "--particles", "20", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["association"] == "ml"
+    assert metrics["estimators"]["hybrid"]["landmarks"] >= 6
+
+
+def test_utias_excerpt_runs(tmp_path, utias_excerpt):  # noqa: F811
+    out = tmp_path / "run"
+    code = main(["--dataset", "utias", "--path", str(utias_excerpt), "--robot", "1", "--agent", "fastslam1",
+                 "--particles", "10", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["steps"] > 10 and metrics["estimators"]["fastslam1"]["landmarks"] == 2
+
+
+def test_victoria_excerpt_runs_with_ml(tmp_path, victoria_excerpt):  # noqa: F811
+    out = tmp_path / "run"
+    code = main(["--dataset", "victoria", "--path", str(victoria_excerpt), "--particles", "10", "--out", str(out)])
+    assert code == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["association"] == "ml" and m["estimators"]["hybrid"]["truth_points"] == 3
+    assert np.isfinite(m["estimators"]["hybrid"]["ate_m"])
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--agent", "fastslam9"], "unknown estimator"),
+        (["--dataset", "utias"], "--path"),
+        (["--dataset", "utias", "--path", "/nonexistent"], "does not exist"),
+        (["--particles", "0"], "particles"),
+    ],
+)
+def test_bad_options(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--out", str(tmp_path / "never")])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
