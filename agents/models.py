@@ -28,6 +28,15 @@ __all__ = [
 ]
 
 
+def _pose_jacobian(shape: tuple[int, ...], dx_dheading: np.ndarray, dy_dheading: np.ndarray) -> np.ndarray:
+    """d pose' / d pose (..., 3, 3) of a motion that moves x and y by heading-dependent amounts."""
+    fs = np.zeros((*shape, 3, 3))
+    fs[..., 0, 0] = fs[..., 1, 1] = fs[..., 2, 2] = 1.0
+    fs[..., 0, 2] = dx_dheading
+    fs[..., 1, 2] = dy_dheading
+    return fs
+
+
 class MotionModel(Protocol):
     """pose' = f(pose, control, dt), with the Jacobians an EKF-style rule needs."""
 
@@ -74,10 +83,7 @@ class BicycleModel:
         a = g + pose[..., 2]
         c, s = np.cos(a), np.sin(a)
         shape = np.broadcast_shapes(pose.shape[:-1], control.shape[:-1])
-        fs = np.zeros((*shape, 3, 3))
-        fs[..., 0, 0] = fs[..., 1, 1] = fs[..., 2, 2] = 1.0
-        fs[..., 0, 2] = -v * dt * s
-        fs[..., 1, 2] = v * dt * c
+        fs = _pose_jacobian(shape, -v * dt * s, v * dt * c)
         fu = np.zeros((*shape, 3, 2))
         fu[..., 0, 0] = dt * c
         fu[..., 0, 1] = -v * dt * s
@@ -114,10 +120,7 @@ class UnicycleModel:
         v = control[..., 0]
         c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
         shape = np.broadcast_shapes(pose.shape[:-1], control.shape[:-1])
-        fs = np.zeros((*shape, 3, 3))
-        fs[..., 0, 0] = fs[..., 1, 1] = fs[..., 2, 2] = 1.0
-        fs[..., 0, 2] = -v * dt * s
-        fs[..., 1, 2] = v * dt * c
+        fs = _pose_jacobian(shape, -v * dt * s, v * dt * c)
         fu = np.zeros((*shape, 3, 2))
         fu[..., 0, 0] = dt * c
         fu[..., 1, 0] = dt * s
@@ -180,10 +183,7 @@ class TruckModel:
         a, b, L, H = self.laser_x, self.laser_y, self.wheelbase, self.encoder_offset
         turn = vc / L * tan_g
         shape = np.broadcast_shapes(pose.shape[:-1], control.shape[:-1])
-        fs = np.zeros((*shape, 3, 3))
-        fs[..., 0, 0] = fs[..., 1, 1] = fs[..., 2, 2] = 1.0
-        fs[..., 0, 2] = dt * (-vc * s - turn * (a * c - b * s))
-        fs[..., 1, 2] = dt * (vc * c + turn * (-a * s - b * c))
+        fs = _pose_jacobian(shape, dt * (-vc * s - turn * (a * c - b * s)), dt * (vc * c + turn * (-a * s - b * c)))
         # derivatives of vc and turn with respect to V and G
         denom = 1.0 - tan_g * H / L
         sec2 = 1.0 + tan_g**2

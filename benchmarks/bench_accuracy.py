@@ -9,11 +9,10 @@ measured here, with a margin.
 from __future__ import annotations
 
 import argparse
-import json
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 import numpy as np
+from _results import save_result
 
 import agents
 import slam_env
@@ -58,9 +57,7 @@ def main(seeds: int = 10, jobs: int = 2) -> dict:
                 "final_landmark_error_max": float(lm.max()),
                 "wall_time_s_mean": float(np.mean([r["wall_time_s"] for r in sel])),
             }
-    out = Path(__file__).parent / "results" / "accuracy.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"seeds": seeds, "summary": summary, "runs": rows}, indent=1) + "\n")
+    save_result("accuracy", {"seeds": seeds, "summary": summary, "runs": rows}, indent=1)
     return summary
 
 

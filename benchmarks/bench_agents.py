@@ -8,10 +8,10 @@ machine: it uses one core.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
-from pathlib import Path
+
+from _results import save_result
 
 import agents
 import slam_env
@@ -49,9 +49,7 @@ def time_loop(name: str, n_particles: int, log: slam_env.EpisodeLog) -> dict:
 def main(particles: tuple[int, ...] = (100, 1000)) -> list[dict]:
     log = slam_env.simulate("paper41", "low", seed=0)
     rows = [time_loop(name, n, log) for n in particles for name in PRESETS]
-    out = Path(__file__).parent / "results" / "agents.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"machine": platform.machine(), "rows": rows}, indent=1) + "\n")
+    save_result("agents", {"machine": platform.machine(), "rows": rows}, indent=1)
     return rows
 
 

@@ -15,9 +15,9 @@ import argparse
 import dataclasses
 import json
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 import numpy as np
+from _results import save_result
 
 import agents
 import slam_env
@@ -62,9 +62,7 @@ def main(seeds: int = 10, jobs: int = 2) -> dict:
             for key in ("position_error_mean", "landmark_error_final", "landmarks", "spurious", "ospa", "wall_time_s")
         }
         summary[label]["spurious_max"] = int(max(r[label]["spurious"] for r in rows))
-    out = Path(__file__).parent / "results" / "association.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"seeds": seeds, "summary": summary, "runs": rows}, indent=1) + "\n")
+    save_result("association", {"seeds": seeds, "summary": summary, "runs": rows}, indent=1)
     return summary
 
 

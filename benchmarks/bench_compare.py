@@ -12,7 +12,8 @@ import json
 import os
 import tempfile
 import time
-from pathlib import Path
+
+from _results import save_result
 
 from agents.compare.cli import main as slam_compare
 
@@ -23,9 +24,7 @@ def main(runs: int = 10, jobs: int = 2) -> dict:
         code = slam_compare(["--runs", str(runs), "--jobs", str(jobs), "--out", out, "--no-progress"])
         elapsed = time.perf_counter() - start
     result = {"runs": runs, "jobs": jobs, "cores": os.cpu_count(), "exit_code": code, "wall_time_s": round(elapsed, 1)}
-    path = Path(__file__).parent / "results" / f"compare_{runs}runs.json"
-    path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(result, indent=2) + "\n")
+    save_result(f"compare_{runs}runs", result, indent=2)
     return result
 
 

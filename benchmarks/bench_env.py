@@ -8,9 +8,9 @@ from __future__ import annotations
 import json
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
+from _results import save_result
 
 import slam_env
 
@@ -56,9 +56,7 @@ def main() -> dict:
         "paper41_steps": log.n_steps,
         "render_600px_frame_ms_full_path_and_overlay": round(frame_s * 1e3, 2),
     }
-    out = Path(__file__).parent / "results" / "env.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    save_result("env", result, indent=2)
     return result
 
 

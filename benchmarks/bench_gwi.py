@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import json
 import timeit
-from pathlib import Path
 
 import numpy as np
+from _results import save_result
 
 from agents.gwi import CubatureRule, Linearization, UnscentedTransform
 from agents.models import RangeBearingModel
@@ -41,9 +41,7 @@ def main(batch: int = 1000) -> dict:
             number = 200
             best = min(timeit.repeat(run, number=number, repeat=5)) / number
             result[f"{name}_{label}_ms"] = round(best * 1e3, 3)
-    out = Path(__file__).parent / "results" / "gwi.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    save_result("gwi", result, indent=2)
     return result
 
 

@@ -8,11 +8,11 @@ benchmarks/results/utias.json and prints a Markdown table (the README's).
 from __future__ import annotations
 
 import argparse
-import json
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from _results import save_result
 
 from agents.compare.run_cli import build, evaluate
 from agents.replay import replay
@@ -53,9 +53,7 @@ def one_robot(task: tuple[str, int]) -> list[dict]:
 def main(path: Path = DEFAULT_PATH, jobs: int = 2) -> list[dict]:
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, [(str(path), k) for k in range(1, 6)]) for r in part]
-    out = Path(__file__).parent / "results" / "utias.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(rows, indent=1) + "\n")
+    save_result("utias", rows, indent=1)
     return rows
 
 

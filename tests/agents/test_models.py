@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from agents.models import BicycleModel, RangeBearingModel, UnicycleModel
+from agents.models import BicycleModel, RangeBearingModel, TruckModel, UnicycleModel, motion_model_for
 from slam_env import bicycle_step, wrap_angle
 
 
@@ -25,7 +25,9 @@ def poses(rng):
     return p
 
 
-@pytest.mark.parametrize("model", [BicycleModel(4.0), UnicycleModel()], ids=["bicycle", "unicycle"])
+@pytest.mark.parametrize(
+    "model", [BicycleModel(4.0), UnicycleModel(), TruckModel()], ids=["bicycle", "unicycle", "truck"]
+)
 def test_motion_jacobians(model, poses, rng):
     controls = np.c_[rng.uniform(0.5, 4, 6), rng.uniform(-0.5, 0.5, 6)]
     fs, fu = model.jacobians(poses, controls, 0.1)
@@ -80,3 +82,22 @@ def test_inverse_jacobian(poses, rng):
     np.testing.assert_allclose(
         model.inverse_jacobian(z, poses), numerical_jacobian(lambda q: model.inverse(q, poses), z), atol=1e-7
     )
+
+
+def test_truck_model_closed_form():
+    # straight ahead: the laser point moves V dt along the heading
+    np.testing.assert_allclose(TruckModel().step(np.zeros(3), np.array([2.0, 0.0]), 0.5), [1.0, 0.0, 0.0], atol=1e-12)
+    # steering: the heading turns by dt Vc tan(G) / L with Vc = V / (1 - tan(G) H / L)
+    g = 0.2
+    vc = 2.0 / (1 - np.tan(g) * 0.76 / 2.83)
+    out = TruckModel().step(np.zeros(3), np.array([2.0, g]), 0.1)
+    assert out[2] == pytest.approx(0.1 * vc * np.tan(g) / 2.83)
+
+
+def test_motion_model_for_the_log_metadata():
+    assert isinstance(motion_model_for({}), BicycleModel)
+    assert isinstance(motion_model_for({"motion_model": "unicycle"}), UnicycleModel)
+    truck = motion_model_for({"motion_model": "truck", "truck": {"laser_x": 3.78}})
+    assert isinstance(truck, TruckModel) and truck.laser_x == 3.78
+    with pytest.raises(ValueError, match="motion_model"):
+        motion_model_for({"motion_model": "boat"})
