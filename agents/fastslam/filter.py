@@ -426,6 +426,9 @@ class FastSLAM:
         if not cols.size:
             return slots, status, np.zeros(n)
         model = self.measurement_model
+        cols = self._candidate_columns(ps, z, cols)
+        if not cols.size:
+            return slots, status, np.zeros(n)
         mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
         poses = ps.poses[:, None, :]
         with np.errstate(divide="ignore", invalid="ignore"):  # empty slots may sit on the pose
@@ -455,6 +458,26 @@ class FastSLAM:
             np.isfinite(d2_best), -0.5 * d2_best - math.log(2 * math.pi) - 0.5 * np.log(np.abs(det)), 0.0
         )
         return slots, status, best_log_likelihood
+
+    def _candidate_columns(self, ps: ParticleSet, z: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The landmark slots that some particle holds near the measurement's world position.
+
+        A landmark whose squared Mahalanobis distance is below ``gate_new`` lies
+        within sqrt(gate_new * trace(S)) of the measured point in the plane, with
+        S bounded by R mapped to the plane (sigma_r^2 + r^2 sigma_b^2), the
+        landmark's and the pose's position covariance; twice that radius is
+        searched, so the gate, not this window, decides. It keeps the
+        association cost independent of the map's size.
+        """
+        world = self.measurement_model.inverse(z, ps.poses)  # (N, 2)
+        mu = ps.landmark_means[:, cols]
+        d2 = np.sum((mu - world[:, None, :]) ** 2, axis=-1)
+        r_cov = self.measurement_noise_cov
+        spread = r_cov[0, 0] + z[0] ** 2 * r_cov[1, 1]
+        spread = spread + np.trace(ps.landmark_covs[:, cols], axis1=-2, axis2=-1)
+        spread = spread + np.trace(ps.pose_covs[:, :2, :2], axis1=-2, axis2=-1)[:, None]
+        near = ps.exists[:, cols] & (d2 < 4.0 * self.gate_new * spread)
+        return cols[near.any(axis=0)]
 
     def _update_existence(self, ps: ParticleSet, matched: np.ndarray) -> None:
         """Existence counters: +1 when matched, -1 when expected in view but missed.

@@ -176,7 +176,10 @@ def from_log_config(name: str, config: Any, n_landmarks: int = 64, **kwargs: Any
 
 
 def for_log(name: str, log: Any, **kwargs: Any) -> FastSLAM:
-    """:func:`make` for an :class:`slam_env.EpisodeLog`: its config, its landmark count and the
-    motion model it was recorded with (``log.metadata["motion_model"]``)."""
+    """:func:`make` for an :class:`slam_env.EpisodeLog`: its config, its landmark count, the
+    motion model it was recorded with (``log.metadata["motion_model"]``) and the estimator
+    settings it recommends (``log.metadata["estimator_defaults"]``); ``kwargs`` override them."""
     kwargs.setdefault("motion_model", motion_model_for(log.metadata, log.config.wheelbase))
+    for key, value in log.metadata.get("estimator_defaults", {}).items():
+        kwargs.setdefault(key, value)
     return from_log_config(name, log.config, max(len(log.true_landmarks), 1), **kwargs)
