@@ -58,7 +58,13 @@ def build(name: str, log: slam_env.EpisodeLog, args: argparse.Namespace) -> Any:
 
 
 def evaluate(log: slam_env.EpisodeLog, result: RunResult, estimate: Any) -> dict[str, Any]:
-    """ATE (rigid 2-D alignment, at the steps with ground truth), map error and counts."""
+    """ATE (rigid 2-D alignment over the steps with ground truth), map errors and counts.
+
+    The map is compared in the ground truth's frame after the trajectory's
+    alignment: ``landmark_rmse_m`` by id for known association (for ML
+    association, under the optimal assignment of :func:`agents.replay`), and
+    ``map_ospa_m`` as point sets (cutoff 5 m).
+    """
     truth = log.true_poses[:, :2]
     has_truth = np.isfinite(truth).all(axis=1)
     metrics: dict[str, Any] = {
@@ -67,24 +73,17 @@ def evaluate(log: slam_env.EpisodeLog, result: RunResult, estimate: Any) -> dict
         "truth_points": int(has_truth.sum()),
         "real_time_factor": float((log.times[-1] - log.start_time) / max(result.wall_time_s, 1e-9)),
     }
+    rot, shift = np.eye(2), np.zeros(2)
     if has_truth.sum() >= 2:
         metrics["ate_m"] = absolute_trajectory_error(result.path[has_truth], truth[has_truth])
         rot, shift = align_2d(result.path[has_truth], truth[has_truth])
         metrics["alignment"] = {"rotation_rad": float(math.atan2(rot[1, 0], rot[0, 0])), "shift_m": shift.tolist()}
     if len(log.true_landmarks) and len(estimate.landmark_means):
-        aligned = estimate.landmark_means
-        if "alignment" in metrics:
-            aligned = aligned @ rot.T + shift
-        known = getattr(result, "landmarks", None)
-        if getattr(estimate, "landmark_ids", None) is not None and log.scan_ids.max(initial=-1) >= 0:
-            # known association: the map by id
-            mapped = np.isfinite(known).all(axis=1)
-            if mapped.any():
-                by_id = known[mapped] @ rot.T + shift if "alignment" in metrics else known[mapped]
-                metrics["landmark_rmse_m"] = float(
-                    np.sqrt(np.mean(np.sum((by_id - log.true_landmarks[mapped]) ** 2, axis=1)))
-                )
-        metrics["map_ospa_m"] = ospa(aligned, log.true_landmarks)
+        metrics["map_ospa_m"] = ospa(estimate.landmark_means @ rot.T + shift, log.true_landmarks)
+        mapped = np.isfinite(result.landmarks).all(axis=1)
+        if mapped.any():
+            error = result.landmarks[mapped] @ rot.T + shift - log.true_landmarks[mapped]
+            metrics["landmark_rmse_m"] = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
     return metrics
 
 
