@@ -152,3 +152,15 @@ def test_victoria_real_files():
     assert log.scan_ranges.max() < 80.0  # metres
     assert np.abs(log.scan_bearings).max() <= math.pi / 2 + 1e-9
     assert log.metadata["gps_gaps_over_5s"] > 0  # the GPS has gaps
+
+
+def test_dataset_log_round_trips_through_npz(utias_excerpt, tmp_path):
+    from slam_env import EpisodeLog
+
+    log = load_utias(utias_excerpt, 1)
+    back = EpisodeLog.load(log.save(tmp_path / "robot1.npz"))
+    assert back.metadata["motion_model"] == "unicycle" and back.metadata["robot"] == 1
+    np.testing.assert_array_equal(back.times, log.times)
+    np.testing.assert_array_equal(back.scan_true_ids, log.scan_true_ids)
+    np.testing.assert_allclose(back.true_poses, log.true_poses, equal_nan=True)
+    assert back.config == log.config
