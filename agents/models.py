@@ -216,7 +216,7 @@ class RangeBearingModel:
         dx = landmark[..., 0] - pose[..., 0]
         dy = landmark[..., 1] - pose[..., 1]
         out = np.empty((*np.broadcast_shapes(pose.shape[:-1], landmark.shape[:-1]), 2))
-        out[..., RANGE] = np.hypot(dx, dy)
+        out[..., RANGE] = np.sqrt(dx * dx + dy * dy)  # np.hypot is several times slower here
         out[..., BEARING] = wrap_angle(np.arctan2(dy, dx) - pose[..., 2])
         return out
 
