@@ -357,6 +357,7 @@ class FastSLAM:
                 slots, status = self._associate_known(ps, int(ids[k]), new_this_scan)
             else:
                 slots, status, best_log_likelihood = self._associate_ml(ps, z[k], matched)
+            matched = _fit_columns(matched, ps.capacity)  # association may have grown the map
             update = status == UPDATE
             if update.any():
                 rows = np.flatnonzero(update)
@@ -381,7 +382,7 @@ class FastSLAM:
                 if not rows.size:
                     continue
                 if wanted == NEW:
-                    self._landmark_init(ps, rows, slots[rows], z[k], matched)
+                    matched = self._landmark_init(ps, rows, slots[rows], z[k], matched)
                 else:
                     loglik = self._landmark_update(ps, rows, slots[rows], z[k])
                     if wanted == UPDATE and self.plan.samples_motion:
@@ -420,8 +421,6 @@ class FastSLAM:
         n = ps.n
         status = np.full(n, NEW, dtype=np.int8)
         slots = np.zeros(n, dtype=np.int64)
-        if matched.shape[1] < ps.capacity:
-            matched.resize((n, ps.capacity), refcheck=False)
         cols = np.flatnonzero(ps.exists.any(axis=0))
         if not cols.size:
             return slots, status, np.zeros(n)
@@ -580,16 +579,16 @@ class FastSLAM:
 
     def _landmark_init(
         self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray, matched: np.ndarray
-    ) -> None:
+    ) -> np.ndarray:
         """Eq. 13: the landmark Gaussian from N(z, R) through h^-1 at each particle's pose.
 
         With known association the slot is the landmark id; with ML association
         each particle takes its first free slot (the arrays grow by doubling).
+        Returns ``matched`` (grown with the map), with the new slots marked.
         """
         if self.association == "ml":
             slots = ps.free_slots(rows)
-            if matched.shape[1] < ps.capacity:
-                matched.resize((ps.n, ps.capacity), refcheck=False)
+            matched = _fit_columns(matched, ps.capacity)
             matched[rows, slots] = True
         model, poses = self.measurement_model, ps.poses[rows]
 
@@ -606,6 +605,7 @@ class FastSLAM:
         ps.landmark_covs[rows, slots] = out.cov
         ps.exists[rows, slots] = True
         ps.existence[rows, slots] = 0  # the scan's own match makes it 1; two misses then remove it
+        return matched
 
     def _maybe_resample(self, ps: ParticleSet) -> None:
         w = ps.weights()
@@ -648,6 +648,13 @@ class FastSLAM:
 
     def __repr__(self) -> str:
         return f"FastSLAM(name={self.name!r}, n_particles={self.n_particles}, plan={self.plan.describe()})"
+
+
+def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
+    """``mask`` (N, M) widened with False columns to ``capacity`` when the map has grown."""
+    if mask.shape[1] >= capacity:
+        return mask
+    return np.concatenate([mask, np.zeros((mask.shape[0], capacity - mask.shape[1]), dtype=bool)], axis=1)
 
 
 def _broadcast_like(poses: np.ndarray, points: np.ndarray) -> np.ndarray:

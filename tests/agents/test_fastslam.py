@@ -379,3 +379,12 @@ def test_exact_weight_equals_the_predictive_likelihood_when_the_proposal_is_exac
 def test_exact_weight_is_only_for_proposal_presets():
     with pytest.raises(ValueError, match="exact_weight"):
         linear_filter("fastslam1", exact_weight=True)
+
+
+def test_known_ids_beyond_the_initial_capacity_grow_the_map():
+    est = agents.make("hybrid", landmark_capacity=4, **_explicit())
+    est.reset(np.zeros(3))
+    est.update(np.array([2, 100]), np.array([5.0, 8.0]), np.array([0.1, -0.2]))
+    est.update(np.array([100, 7]), np.array([8.0, 6.0]), np.array([-0.2, 0.3]))
+    assert est.estimate().landmark_ids.tolist() == [2, 7, 100]
+    assert est.particles.capacity > 100
