@@ -347,46 +347,48 @@ class FastSLAM:
         sampling), LATE (a landmark first seen earlier in this scan: landmark update after its
         initialisation) or DISCARD (between the association gates)."""
         n = ps.n
+        ml = self.association == "ml"
         log_w = np.zeros(n)
-        matched = np.zeros((n, ps.capacity), dtype=bool)
+        matched = np.zeros((n, ps.capacity), dtype=bool)  # ML only: each landmark once per scan
         new_this_scan: set[int] = set()
         predicted = (ps.poses.copy(), ps.pose_covs.copy())
         decisions = []
         for k in range(len(z)):
-            if self.association == "known":
-                slots, status = self._associate_known(ps, int(ids[k]), new_this_scan)
-            else:
+            if ml:
                 slots, status, best_log_likelihood = self._associate_ml(ps, z[k], matched)
-            matched = _fit_columns(matched, ps.capacity)  # association may have grown the map
-            update = status == UPDATE
-            if update.any():
-                rows = np.flatnonzero(update)
-                matched[rows, slots[rows]] = True
+                matched = _fit_columns(matched, ps.capacity)
+            else:
+                slots, status = self._associate_known(ps, int(ids[k]), new_this_scan)
+            rows = {wanted: np.flatnonzero(status == wanted) for wanted in (UPDATE, NEW, LATE)}
+            update = rows[UPDATE]
+            if update.size:
+                if ml:
+                    matched[update, slots[update]] = True
                 if not self.plan.samples_motion:
-                    log_w[rows] += self._proposal_update(ps, rows, slots[rows], z[k])
-            if self.association == "ml":
-                log_w[status == NEW] += self.new_landmark_log_likelihood
+                    log_w[update] += self._proposal_update(ps, update, slots[update], z[k])
+            if ml:
+                log_w[rows[NEW]] += self.new_landmark_log_likelihood
                 discard = status == DISCARD
                 log_w[discard] += best_log_likelihood[discard]
-            decisions.append((k, slots, status))
+            decisions.append((k, slots, status, rows))
         if not self.plan.samples_motion:
             proposal = (ps.poses.copy(), ps.pose_covs.copy())
             self.last_proposal = proposal
             self._sample_poses(ps)
-            if self.exact_weight and any((st == UPDATE).all() for _, _, st in decisions):
-                reobserved = [(int(sl[0]), z[k]) for k, sl, st in decisions if (st == UPDATE).all()]
-                log_w = self._exact_weight(ps, reobserved, predicted, proposal)
+            every = [(int(sl[0]), z[k]) for k, sl, _, r in decisions if r[UPDATE].size == n]
+            if self.exact_weight and every:
+                log_w = self._exact_weight(ps, every, predicted, proposal)
         for wanted in (UPDATE, NEW, LATE):
-            for k, slots, status in decisions:
-                rows = np.flatnonzero(status == wanted)
-                if not rows.size:
+            for k, slots, _status, rows in decisions:
+                chosen = rows[wanted]
+                if not chosen.size:
                     continue
                 if wanted == NEW:
-                    matched = self._landmark_init(ps, rows, slots[rows], z[k], matched)
+                    matched = self._landmark_init(ps, chosen, slots[chosen], z[k], matched)
                 else:
-                    loglik = self._landmark_update(ps, rows, slots[rows], z[k])
+                    loglik = self._landmark_update(ps, chosen, slots[chosen], z[k])
                     if wanted == UPDATE and self.plan.samples_motion:
-                        log_w[rows] += loglik
+                        log_w[chosen] += loglik
         if self.association == "ml":
             self._update_existence(ps, matched)
         ps.log_weights = ps.log_weights + log_w
@@ -505,12 +507,13 @@ class FastSLAM:
     def _proposal_update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Eqs. 6-8 for one re-observed landmark of the particles ``rows``; returns Eq. 9's terms."""
         n = len(rows)
+        at, lm = _index(ps.n, rows, slots)
         mean = np.empty((n, 5))
-        mean[:, :3] = ps.poses[rows]
-        mean[:, 3:] = ps.landmark_means[rows, slots]
+        mean[:, :3] = ps.poses[at]
+        mean[:, 3:] = ps.landmark_means[lm]
         cov = np.zeros((n, 5, 5))
-        cov[:, :3, :3] = ps.pose_covs[rows]
-        cov[:, 3:, 3:] = ps.landmark_covs[rows, slots]
+        cov[:, :3, :3] = ps.pose_covs[at]
+        cov[:, 3:, 3:] = ps.landmark_covs[lm]
         model = self.measurement_model
         out = self._transform("proposal_update", model.predict_joint, mean, cov, model.jacobian_joint, model.angle_dims)
         p_zz = out.cov + self.measurement_noise_cov
@@ -519,9 +522,9 @@ class FastSLAM:
         gain = p_sz @ inverse_2x2(p_zz)
         poses = mean[:, :3] + np.einsum("nij,nj->ni", gain, innovation)
         poses[:, 2] = wrap_angle(poses[:, 2])
-        ps.poses[rows] = poses
+        ps.poses[at] = poses
         p = cov[:, :3, :3] - gain @ np.swapaxes(p_sz, -1, -2)
-        ps.pose_covs[rows] = 0.5 * (p + np.swapaxes(p, -1, -2))
+        ps.pose_covs[at] = 0.5 * (p + np.swapaxes(p, -1, -2))
         return gaussian_loglik_2d(innovation, p_zz)
 
     def _sample_poses(self, ps: ParticleSet) -> None:
@@ -559,7 +562,8 @@ class FastSLAM:
 
     def _landmark_update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Eqs. 10-12 with the sampled pose known; returns log N(z; z_hat, P_zz) (FastSLAM 1.0's weight)."""
-        model, poses = self.measurement_model, ps.poses[rows]
+        at, lm = _index(ps.n, rows, slots)
+        model, poses = self.measurement_model, ps.poses[at]
 
         def h(mu: np.ndarray) -> np.ndarray:
             return model.predict(_broadcast_like(poses, mu), mu)
@@ -567,14 +571,14 @@ class FastSLAM:
         def h_jacobian(mu: np.ndarray) -> np.ndarray:
             return model.jacobians(poses, mu)[1]
 
-        mu, sigma = ps.landmark_means[rows, slots], ps.landmark_covs[rows, slots]
+        mu, sigma = ps.landmark_means[lm], ps.landmark_covs[lm]
         out = self._transform("landmark_update", h, mu, sigma, h_jacobian, model.angle_dims)
         p_zz = out.cov + self.measurement_noise_cov
         innovation = self._innovation(z, out.mean)
         gain = out.cross @ inverse_2x2(p_zz)
-        ps.landmark_means[rows, slots] = mu + np.einsum("nij,nj->ni", gain, innovation)
+        ps.landmark_means[lm] = mu + np.einsum("nij,nj->ni", gain, innovation)
         s = sigma - gain @ np.swapaxes(out.cross, -1, -2)
-        ps.landmark_covs[rows, slots] = 0.5 * (s + np.swapaxes(s, -1, -2))
+        ps.landmark_covs[lm] = 0.5 * (s + np.swapaxes(s, -1, -2))
         return gaussian_loglik_2d(innovation, p_zz)
 
     def _landmark_init(
@@ -648,6 +652,14 @@ class FastSLAM:
 
     def __repr__(self) -> str:
         return f"FastSLAM(name={self.name!r}, n_particles={self.n_particles}, plan={self.plan.describe()})"
+
+
+def _index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[Any, Any]:
+    """Indices of the particles ``rows`` and of their landmark ``slots``: basic slices (views, no
+    gather) when every particle takes part with the same slot, as with known association."""
+    if len(rows) == n and (slots == slots[0]).all():
+        return slice(None), (slice(None), int(slots[0]))
+    return rows, (rows, slots)
 
 
 def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
