@@ -49,7 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=list(DEFAULT_AGENTS),
         help="built-in names (fastslam1 fastslam2 ufastslam cfastslam hybrid) or module:Class / path.py:Class",
     )
-    parser.add_argument("--seed", type=int, default=0, help="first simulator seed (0)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="first simulator seed (0); with --dataset utias the first robot (1)"
+    )
     parser.add_argument("--loops", type=int, default=1, help="laps of the route per run (1)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (all cores)")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (results/)")
