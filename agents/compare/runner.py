@@ -33,6 +33,7 @@ from agents.models import motion_model_for
 from agents.replay import RunResult, replay
 
 __all__ = [
+    "AgentFactory",
     "AgentSpecError",
     "ConfigMismatchError",
     "ExperimentConfig",
@@ -176,44 +177,62 @@ class ExperimentConfig:
         }
 
 
-AgentFactory = Callable[..., Estimator]
+@dataclasses.dataclass(frozen=True)
+class AgentFactory:
+    """Builds the estimator an ``--agents`` entry names (see :func:`resolve_agent`)."""
+
+    spec: str
+    target: Callable[..., Estimator] | None = None  # a plug-in's class or callable; None: a preset
+    accepted: frozenset[str] = frozenset()
+
+    def __call__(
+        self,
+        config: slam_env.EnvConfig,
+        n_landmarks: int,
+        n_particles: int,
+        seed: int,
+        metadata: dict | None = None,
+        association: str = "known",
+    ) -> Estimator:
+        """The estimator for one run (a plug-in gets those arguments its signature accepts)."""
+        if self.target is None:
+            motion_model = motion_model_for(metadata or {}, config.wheelbase)
+            return from_log_config(
+                self.spec,
+                config,
+                n_landmarks,
+                n_particles=n_particles,
+                seed=seed,
+                association=association,
+                motion_model=motion_model,
+            )
+        offered = {
+            "config": config,
+            "n_landmarks": n_landmarks,
+            "n_particles": n_particles,
+            "seed": seed,
+            "metadata": metadata or {},
+            "association": association,
+        }
+        return self.target(**{k: v for k, v in offered.items() if k in self.accepted})
 
 
 def resolve_agent(spec: str) -> AgentFactory:
-    """A factory ``(config, n_landmarks, n_particles, seed, metadata={}, association="known")``
-    returning an :class:`Estimator`, for an ``--agents`` entry.
+    """The :class:`AgentFactory` of an ``--agents`` entry.
 
-    Built-in names build the preset with the motion model ``metadata`` names. ``module:Name`` and ``path.py:Name`` load
-    ``Name`` (a class or a callable) and call it with those of ``config``,
-    ``n_landmarks``, ``n_particles`` and ``seed`` that it accepts. The factory
-    is tried once here, so a spec that does not give an :class:`Estimator`
-    fails before any work starts.
+    Built-in names build the preset with the motion model the log's metadata
+    names. ``module:Name`` and ``path.py:Name`` load ``Name`` (a class or a
+    callable) and call it with those of ``config``, ``n_landmarks``,
+    ``n_particles``, ``seed``, ``metadata`` and ``association`` that it accepts.
+    The factory is tried once here, so a spec that does not give an
+    :class:`Estimator` fails before any work starts.
 
     Raises
     ------
     AgentSpecError
     """
     if spec in PRESETS:
-
-        def builtin(
-            config: slam_env.EnvConfig,
-            n_landmarks: int,
-            n_particles: int,
-            seed: int,
-            metadata: dict | None = None,
-            association: str = "known",
-        ) -> Estimator:
-            return from_log_config(
-                spec,
-                config,
-                n_landmarks,
-                n_particles=n_particles,
-                seed=seed,
-                association=association,
-                motion_model=motion_model_for(metadata or {}, config.wheelbase),
-            )
-
-        return builtin
+        return AgentFactory(spec)
     if ":" not in spec:
         raise AgentSpecError(
             f"unknown agent {spec!r}: use a built-in name {sorted(PRESETS)} or module:Class / path.py:Class"
@@ -238,30 +257,12 @@ def resolve_agent(spec: str) -> AgentFactory:
     if not callable(target):
         raise AgentSpecError(f"agent {spec!r}: {attr} is not a class or callable")
     try:
-        accepted = set(inspect.signature(target).parameters)
+        accepted = frozenset(inspect.signature(target).parameters)
     except (TypeError, ValueError):
-        accepted = set()
-
-    def plugin(
-        config: slam_env.EnvConfig,
-        n_landmarks: int,
-        n_particles: int,
-        seed: int,
-        metadata: dict | None = None,
-        association: str = "known",
-    ) -> Estimator:
-        offered = {
-            "config": config,
-            "n_landmarks": n_landmarks,
-            "n_particles": n_particles,
-            "seed": seed,
-            "metadata": metadata or {},
-            "association": association,
-        }
-        return target(**{k: v for k, v in offered.items() if k in accepted})
-
+        accepted = frozenset()
+    factory = AgentFactory(spec, target, accepted)
     try:
-        probe = plugin(slam_env.EnvConfig(), 1, 1, 0)
+        probe = factory(slam_env.EnvConfig(), 1, 1, 0)
         if callable(getattr(probe, "reset", None)):
             probe.reset(np.zeros(3))  # some estimators only have a path after reset
     except Exception as err:
@@ -269,7 +270,7 @@ def resolve_agent(spec: str) -> AgentFactory:
     if not isinstance(probe, Estimator):
         missing = [m for m in ("reset", "observe", "predict", "update", "estimate", "path") if not hasattr(probe, m)]
         raise AgentSpecError(f"agent {spec!r} does not implement agents.Estimator (missing {missing})")
-    return plugin
+    return factory
 
 
 def estimator_seed(seed: int, agent_index: int) -> int:
