@@ -26,6 +26,7 @@ QUICK = {"runs": 2, "particles": 30}
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The options of ``slam-compare`` (README: "What slam-compare writes")."""
     parser = argparse.ArgumentParser(
         prog="slam-compare",
         description="Paired comparison of FastSLAM estimators on simulated episodes "
@@ -62,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``slam-compare`` with ``argv`` (default: the command line); return the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     dataset_runs = {"utias": 5, "victoria": 1}

@@ -124,6 +124,7 @@ def trajectory_figure(log: slam_env.EpisodeLog, runs: dict[str, tuple[RunResult,
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The options of ``slam-run``."""
     parser = argparse.ArgumentParser(prog="slam-run", description=__doc__.splitlines()[0])
     parser.add_argument("--dataset", choices=["sim", "utias", "victoria"], default="sim")
     parser.add_argument("--path", help="dataset folder (utias: a MRCLAM_DatasetN folder)")
@@ -143,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``slam-run`` with ``argv`` (default: the command line); return the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     names = args.compare or [args.agent]
