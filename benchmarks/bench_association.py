@@ -1,12 +1,21 @@
 """Estimated (maximum-likelihood) against known data association on paper41, ids hidden.
 
-For each seed the env hides the ids (and shuffles each scan); the known-association
-run gets the true ids of the same shuffled log, so the two are paired. A third run
-adds clutter at one false detection per scan. Hybrid, 100 particles, low noise.
+For each scenario seed the env hides the ids (and shuffles each scan); the
+known-association run gets the true ids of the same shuffled log, so the two are
+paired. A third run adds clutter at one false detection per scan. Hybrid, 100
+particles, low noise.
 
-Run: ``python benchmarks/bench_association.py [--seeds 10] [--jobs 2]``; writes
-benchmarks/results/association.json. tests/agents/test_association.py bounds
-three of these seeds by the figures measured here.
+One filter run per scenario seed is not enough to compare the two: the runs'
+random streams part at the first measurement that ML association treats
+differently (a discard, about 1% of them), and from there the run-to-run spread
+of a 10-seed mean (about 0.2 m) is larger than the difference being measured.
+Each scenario seed is therefore run with ``--repeats`` filter seeds, and the
+ratio of the ML and known means is reported with the standard error of the
+paired per-run differences.
+
+Run: ``python benchmarks/bench_association.py [--seeds 10] [--repeats 5] [--jobs 2]``;
+writes benchmarks/results/association.json. tests/agents/test_association.py
+bounds three of these runs by the figures measured here.
 """
 
 from __future__ import annotations
@@ -32,13 +41,17 @@ def spurious_landmarks(estimated: np.ndarray, true: np.ndarray, radius: float = 
     return int(np.sum(d > radius))
 
 
-def one_seed(seed: int) -> dict:
+def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict:
+    """The three paired runs of scenario ``seed`` with filter seed 1000 + 1000 * repeat + seed;
+    ``ml_options`` go to the two ML estimators."""
     hidden = slam_env.simulate("paper41", "low", seed=seed, hide_ids=True)
     oracle = dataclasses.replace(hidden, scan_ids=hidden.scan_true_ids.copy())
     cluttered = slam_env.simulate("paper41", "low", seed=seed, hide_ids=True, sensor={"clutter_rate": 1.0})
-    row: dict = {"seed": seed}
+    filter_seed = 1000 + 1000 * repeat + seed
+    row: dict = {"seed": seed, "repeat": repeat}
     for label, log, association in (("known", oracle, "known"), ("ml", hidden, "ml"), ("ml_clutter", cluttered, "ml")):
-        est = agents.from_log_config("hybrid", log.config, 41, seed=1000 + seed, association=association)
+        options = dict(ml_options or {}) if association == "ml" else {}
+        est = agents.from_log_config("hybrid", log.config, 41, seed=filter_seed, association=association, **options)
         result = agents.replay(est, log)
         final = est.estimate().landmark_means
         row[label] = {
@@ -52,23 +65,47 @@ def one_seed(seed: int) -> dict:
     return row
 
 
-def main(seeds: int = 10, jobs: int = 2) -> dict:
+def _run(job: tuple[int, int, dict]) -> dict:
+    return one_seed(*job)
+
+
+def paired_ratio(rows: list[dict], label: str, key: str) -> dict:
+    """Mean of ``label`` over the mean of "known" for ``key``, with the paired standard error."""
+    ml = np.array([r[label][key] for r in rows])
+    known = np.array([r["known"][key] for r in rows])
+    diff_se = float(np.std(ml - known, ddof=1) / np.sqrt(len(rows)))
+    difference = float(ml.mean() - known.mean())
+    return {"ratio": float(ml.mean() / known.mean()), "difference": difference, "difference_se": diff_se}
+
+
+def main(
+    seeds: int = 10, repeats: int = 5, jobs: int = 2, ml_options: dict | None = None, name: str = "association"
+) -> dict:
+    jobs_list = [(seed, repeat, ml_options or {}) for repeat in range(repeats) for seed in range(seeds)]
     with ProcessPoolExecutor(jobs) as pool:
-        rows = list(pool.map(one_seed, range(seeds)))
-    summary = {}
+        rows = list(pool.map(_run, jobs_list))
+    summary: dict = {}
     for label in ("known", "ml", "ml_clutter"):
         summary[label] = {
             key: float(np.mean([r[label][key] for r in rows]))
             for key in ("position_error_mean", "landmark_error_final", "landmarks", "spurious", "ospa", "wall_time_s")
         }
         summary[label]["spurious_max"] = int(max(r[label]["spurious"] for r in rows))
-    save_result("association", {"seeds": seeds, "summary": summary, "runs": rows}, indent=1)
+        if label != "known":
+            summary[label]["against_known"] = {
+                key: paired_ratio(rows, label, key) for key in ("position_error_mean", "landmark_error_final")
+            }
+    record = {"seeds": seeds, "repeats": repeats, "ml_options": ml_options or {}, "summary": summary, "runs": rows}
+    save_result(name, record, indent=1)
     return summary
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--ml-options", type=json.loads, default={}, help="ML estimators' options as JSON")
+    parser.add_argument("--name", default="association", help="results file name (association)")
     args = parser.parse_args()
-    print(json.dumps(main(args.seeds, args.jobs), indent=1))
+    print(json.dumps(main(args.seeds, args.repeats, args.jobs, args.ml_options, args.name), indent=1))

@@ -146,6 +146,23 @@ class FastSLAM:
         2 degrees of freedom: 9.21 is 99%, 18.4 is 99.99%): below
         ``gate_accept`` the measurement updates the landmark, above ``gate_new``
         it starts a new one, in between it is discarded.
+    revisit_drift : bool
+        ML association only, proposal presets: add to a landmark's innovation
+        covariance the dead-reckoning drift of the pose since the landmark was
+        last matched (:meth:`_revisit_drift`). A particle's map leaves out the
+        drift of its own pose relative to landmarks it saw long ago, so on
+        returning to them (a loop closure) every particle's innovation can
+        exceed the gates and each would start a duplicate; the drift since the
+        last sighting is what the gates must allow. A landmark matched in the
+        previous scan is gated as before. FastSLAM 1.0 samples its poses and
+        keeps no predicted pose covariance, so it ignores this option.
+    max_revisit_drift : float
+        Cap [m] on the revisit drift's position standard deviation,
+        sqrt(trace D_xy): D is scaled down to it. Over a long log the dead
+        reckoning drift since a landmark's last sighting grows to tens of
+        metres, and a gate that wide would match a measurement to any old
+        landmark nearby; the cap keeps loop closures to the drift a map can
+        absorb (2 m).
     sensor_range, field_of_view : float
         Sensor limits [m], [rad] for the existence counters of ML association: a
         landmark expected in view but not matched loses a point, a matched one
@@ -172,6 +189,8 @@ class FastSLAM:
         association: str = "known",
         gate_accept: float = 9.21,
         gate_new: float = 18.4,
+        revisit_drift: bool = True,
+        max_revisit_drift: float = 2.0,
         sensor_range: float = np.inf,
         field_of_view: float = 2 * np.pi,
         name: str = "fastslam",
@@ -209,6 +228,10 @@ class FastSLAM:
         self.landmark_capacity = int(landmark_capacity)
         self.association = association
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
+        self.revisit_drift = bool(revisit_drift)
+        if not max_revisit_drift > 0:  # also rejects NaN; np.inf lifts the cap
+            raise ValueError(f"max_revisit_drift must be a positive distance [m], got {max_revisit_drift!r}")
+        self.max_revisit_drift = float(max_revisit_drift)
         self.sensor_range, self.field_of_view = float(sensor_range), float(field_of_view)
         # a measurement that starts (or is discarded from) a landmark is weighted like one at
         # the new-landmark gate with covariance R: the likelihood of "this is something new"
@@ -237,6 +260,9 @@ class FastSLAM:
         self.particles = ParticleSet.start(self.n_particles, pose, self.landmark_capacity)
         self._path = [pose.copy()]
         self.resample_count = 0
+        self._scan_count = 0
+        # prefix sums over scans of a, b, c, Pxy (1 + 2 + 4 + 4 numbers; see _revisit_drift)
+        self._drift_sums = np.zeros((64, 11))
         self.unassociated = 0
         self.ess_history: list[float] = []
         self.repairs = dict.fromkeys((*SLOTS, "sampling"), 0)
@@ -301,8 +327,8 @@ class FastSLAM:
         pose_mean, pose_cov = ps.pose_summary(w)
         if self.association == "known":
             ids, means, covs = ps.landmark_summary(w)
-        else:  # particles hold different maps: report the most probable particle's
-            ids, means, covs = ps.particle_map(int(np.argmax(w)))
+        else:  # particles hold different maps: the most probable one's, averaged where others agree
+            ids, means, covs = ps.map_around(int(np.argmax(w)), w, self.gate_accept)
         return SLAMEstimate(pose_mean, pose_cov, ids, means, covs, ps.poses.copy(), w)
 
     @property
@@ -348,14 +374,18 @@ class FastSLAM:
         initialisation) or DISCARD (between the association gates)."""
         n = ps.n
         ml = self.association == "ml"
+        self._scan_count += 1
         log_w = np.zeros(n)
         matched = np.zeros((n, ps.capacity), dtype=bool)  # ML only: each landmark once per scan
+        ambiguous = np.zeros((n, ps.capacity), dtype=bool)  # ML only: a discard's best landmark
+        drifting = np.zeros((n, ps.capacity), dtype=bool)  # ML only: matched only thanks to the drift
         new_this_scan: set[int] = set()
         predicted = (ps.poses.copy(), ps.pose_covs.copy())
+        self._predicted_covs = predicted[1]
         decisions = []
         for k in range(len(z)):
             if ml:
-                slots, status, best_log_likelihood = self._associate_ml(ps, z[k], matched)
+                slots, status, best_log_likelihood, consistent = self._associate_ml(ps, z[k], matched)
                 matched = _fit_columns(matched, ps.capacity)
             else:
                 slots, status = self._associate_known(ps, int(ids[k]), new_this_scan)
@@ -364,12 +394,16 @@ class FastSLAM:
             if update.size:
                 if ml:
                     matched[update, slots[update]] = True
+                    drifting = _fit_columns(drifting, ps.capacity)
+                    drifting[update, slots[update]] = ~consistent[update]
                 if not self.plan.samples_motion:
                     log_w[update] += self._proposal_update(ps, update, slots[update], z[k])
             if ml:
                 log_w[rows[NEW]] += self.new_landmark_log_likelihood
                 discard = status == DISCARD
                 log_w[discard] += best_log_likelihood[discard]
+                ambiguous = _fit_columns(ambiguous, ps.capacity)
+                ambiguous[discard, slots[discard]] = True
             decisions.append((k, slots, status, rows))
         if not self.plan.samples_motion:
             proposal = (ps.poses.copy(), ps.pose_covs.copy())
@@ -390,11 +424,14 @@ class FastSLAM:
                     if wanted == UPDATE and self.plan.samples_motion:
                         log_w[chosen] += loglik
         if self.association == "ml":
-            self._update_existence(ps, matched)
+            capacity = ps.capacity
+            self._update_existence(ps, matched, _fit_columns(ambiguous, capacity), _fit_columns(drifting, capacity))
         ps.log_weights = ps.log_weights + log_w
         if not np.all(np.isfinite(ps.log_weights)):
             raise FloatingPointError(f"{self.name}: non-finite particle log-weights after a scan")
         ps.log_weights -= ps.log_weights.max()  # keep them near 0; only differences matter
+        if ml and self.revisit_drift and not self.plan.samples_motion:
+            self._record_drift(ps)
         self._maybe_resample(ps)
 
     def _associate_known(self, ps: ParticleSet, landmark_id: int, new_this_scan: set[int]) -> tuple:
@@ -410,26 +447,31 @@ class FastSLAM:
     def _associate_ml(self, ps: ParticleSet, z: np.ndarray, matched: np.ndarray) -> tuple:
         """Per particle, the maximum-likelihood landmark among those not matched in this scan.
 
-        Mahalanobis distances use the linearised innovation covariance
-        Hs P Hs^T + Hm Sigma Hm^T + R. Below ``gate_accept`` the measurement
-        updates that landmark; above ``gate_new`` it starts a new one; in between
-        it is discarded (and weighted by the likelihood of its best association,
-        as known association would weight it).
+        Likelihoods and squared Mahalanobis distances use the linearised
+        innovation covariance S = Hs P Hs^T + Hm Sigma Hm^T + R (+ Hs D Hs^T,
+        the revisit drift D of :meth:`_revisit_drift`, with ``revisit_drift``).
+        Among the landmarks within ``gate_new``, the one with the largest
+        likelihood N(z; z_hat, S) is chosen; below ``gate_accept`` the
+        measurement updates it, between the gates it is discarded (and weighted
+        by that likelihood, as known association would weight it); with no
+        landmark within ``gate_new`` the measurement starts a new one.
 
         Returns
         -------
-        slots (N,), status (N,), best_log_likelihood (N,)
+        slots (N,), status (N,), best_log_likelihood (N,), consistent (N,)
+            ``consistent``: the chosen landmark is within ``gate_accept`` without
+            the revisit drift as well; only such a match restarts its drift.
         """
         n = ps.n
         status = np.full(n, NEW, dtype=np.int8)
         slots = np.zeros(n, dtype=np.int64)
         cols = np.flatnonzero(ps.exists.any(axis=0))
         if not cols.size:
-            return slots, status, np.zeros(n)
+            return slots, status, np.zeros(n), np.ones(n, dtype=bool)
         model = self.measurement_model
         cols = self._candidate_columns(ps, z, cols)
         if not cols.size:
-            return slots, status, np.zeros(n)
+            return slots, status, np.zeros(n), np.ones(n, dtype=bool)
         mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
         poses = ps.poses[:, None, :]
         with np.errstate(divide="ignore", invalid="ignore"):  # empty slots may sit on the pose
@@ -438,27 +480,36 @@ class FastSLAM:
             s = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
             if not self.plan.samples_motion:
                 s = s + hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2)
+            s_plain = s
+            if self.revisit_drift and not self.plan.samples_motion:
+                s = s + hs @ self._revisit_drift(ps, cols) @ np.swapaxes(hs, -1, -2)
             innovation = z - z_hat
             for d in model.angle_dims:
                 innovation[..., d] = wrap_angle(innovation[..., d])
             s_inv = inverse_2x2(s.reshape(-1, 2, 2)).reshape(s.shape)
             d2 = np.einsum("nci,ncij,ncj->nc", innovation, s_inv, innovation)
-        available = ps.exists[:, cols] & ~matched[:, cols]
-        d2 = np.where(available & np.isfinite(d2), d2, np.inf)
-        best = np.argmin(d2, axis=1)
+            det = s[..., 0, 0] * s[..., 1, 1] - s[..., 0, 1] * s[..., 1, 0]
+            log_likelihood = -0.5 * d2 - math.log(2 * math.pi) - 0.5 * np.log(det)
+        available = ps.exists[:, cols] & ~matched[:, cols] & (d2 <= self.gate_new) & np.isfinite(log_likelihood)
+        # the largest likelihood, not the smallest distance: a fresh landmark's wide
+        # covariance makes every nearby measurement look close to it, and its larger
+        # determinant is what keeps it from stealing an established landmark's measurements
+        log_likelihood = np.where(available, log_likelihood, -np.inf)
+        best = np.argmax(log_likelihood, axis=1)
         rows = np.arange(n)
-        d2_best = d2[rows, best]
+        found = available[rows, best]
+        d2_best = np.where(found, d2[rows, best], np.inf)
         slots = cols[best]
         status[d2_best < self.gate_accept] = UPDATE
-        discard = (d2_best >= self.gate_accept) & (d2_best <= self.gate_new)
+        discard = (d2_best >= self.gate_accept) & found
         status[discard] = DISCARD
         # the likelihood of the best association, which a discarded measurement is weighted by
-        s_best = s[rows, best]
-        det = s_best[:, 0, 0] * s_best[:, 1, 1] - s_best[:, 0, 1] * s_best[:, 1, 0]
-        best_log_likelihood = np.where(
-            np.isfinite(d2_best), -0.5 * d2_best - math.log(2 * math.pi) - 0.5 * np.log(np.abs(det)), 0.0
-        )
-        return slots, status, best_log_likelihood
+        best_log_likelihood = np.where(found, log_likelihood[rows, best], 0.0)
+        # consistent: within gate_accept without the revisit drift too (the pose has caught up)
+        inn_best = innovation[rows, best]
+        with np.errstate(divide="ignore", invalid="ignore"):  # rows without a candidate
+            d2_plain = np.einsum("ni,nij,nj->n", inn_best, inverse_2x2(s_plain[rows, best]), inn_best)
+        return slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept)
 
     def _candidate_columns(self, ps: ParticleSet, z: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """The landmark slots that some particle holds near the measurement's world position.
@@ -466,8 +517,9 @@ class FastSLAM:
         A landmark whose squared Mahalanobis distance is below ``gate_new`` lies
         within sqrt(gate_new * trace(S)) of the measured point in the plane, with
         S bounded by R mapped to the plane (sigma_r^2 + r^2 sigma_b^2), the
-        landmark's and the pose's position covariance; twice that radius is
-        searched, so the gate, not this window, decides. It keeps the
+        landmark's position covariance and the pose's (position, and heading
+        times r^2; plus the revisit drift with ``revisit_drift``); twice that
+        radius is searched, so the gate, not this window, decides. It keeps the
         association cost independent of the map's size.
         """
         world = self.measurement_model.inverse(z, ps.poses)  # (N, 2)
@@ -476,11 +528,93 @@ class FastSLAM:
         r_cov = self.measurement_noise_cov
         spread = r_cov[0, 0] + z[0] ** 2 * r_cov[1, 1]
         spread = spread + np.trace(ps.landmark_covs[:, cols], axis1=-2, axis2=-1)
-        spread = spread + np.trace(ps.pose_covs[:, :2, :2], axis1=-2, axis2=-1)[:, None]
+
+        def plane(cov: np.ndarray) -> np.ndarray:  # a pose covariance's spread of the measured point
+            return np.trace(cov[:, :2, :2], axis1=-2, axis2=-1) + z[0] ** 2 * cov[:, 2, 2]
+
+        spread = spread + plane(ps.pose_covs)[:, None]
+        if self.revisit_drift and not self.plan.samples_motion:
+            spread = spread + self._drift_spread(ps, cols, z[0])
         near = ps.exists[:, cols] & (d2 < 4.0 * self.gate_new * spread)
         return cols[near.any(axis=0)]
 
-    def _update_existence(self, ps: ParticleSet, matched: np.ndarray) -> None:
+    def _record_drift(self, ps: ParticleSet) -> None:
+        """Append this scan's drift increment to the prefix sums that :meth:`_revisit_drift` reads.
+
+        The increment is the weighted mean of the particles' predicted pose
+        covariances since the previous scan (before this scan's updates), at
+        the mean position p_i: its heading variance v_i, v_i p_i, v_i p_i p_i^T
+        and its position covariance are summed over the scans.
+        """
+        w = ps.weights()
+        increment = np.tensordot(w, self._predicted_covs, axes=1)
+        p = w @ ps.poses[:, :2]
+        v = increment[2, 2]
+        k = self._scan_count
+        if k >= len(self._drift_sums):  # grow by doubling
+            self._drift_sums = np.concatenate([self._drift_sums, np.zeros_like(self._drift_sums)])
+        flat = np.concatenate([[v], v * p, (v * np.outer(p, p)).ravel(), increment[:2, :2].ravel()])
+        self._drift_sums[k] = self._drift_sums[k - 1] + flat
+
+    def _drift_window(self, ps: ParticleSet, cols: np.ndarray) -> tuple[np.ndarray, ...]:
+        """a (N, C), b (N, C, 2), c and Pxy (N, C, 2, 2) over the scans since each landmark's last match."""
+        now = self._scan_count - 1  # the prefix up to the previous scan
+        window = self._drift_sums[now] - self._drift_sums[np.minimum(ps.last_seen[:, cols], now)]  # (N, C, 11)
+        p = ps.poses[:, None, :2]
+        window = window * self._drift_cap(_drift_position_trace(window, p))[..., None]
+        a = window[..., 0]
+        return a, window[..., 1:3], window[..., 3:7].reshape(*a.shape, 2, 2), window[..., 7:11].reshape(*a.shape, 2, 2)
+
+    def _drift_cap(self, position_trace: np.ndarray) -> np.ndarray:
+        """The factor that scales a drift down to ``max_revisit_drift`` (position standard deviation)."""
+        with np.errstate(divide="ignore"):
+            return np.minimum(1.0, self.max_revisit_drift**2 / position_trace)
+
+    def _drift_spread(self, ps: ParticleSet, cols: np.ndarray, distance: float) -> np.ndarray:
+        """trace(D_xy) + distance^2 D_hh of :meth:`_revisit_drift`'s D, (N, C), without forming D.
+
+        The rotation keeps the trace of a p p^T - p b^T - b p^T + c. For the
+        search window only, so each landmark takes the drift since its oldest
+        last match over the particles (the widest; the gate decides), which
+        reads the prefix sums once per landmark rather than once per particle.
+        """
+        now = self._scan_count - 1
+        seen = np.minimum(ps.last_seen[:, cols].min(axis=0), now)
+        window = self._drift_sums[now] - self._drift_sums[seen]  # (C, 11)
+        position_trace = _drift_position_trace(window, ps.poses[:, None, :2])  # (N, C)
+        return self._drift_cap(position_trace) * (position_trace + distance**2 * window[:, 0])
+
+    def _revisit_drift(self, ps: ParticleSet, cols: np.ndarray) -> np.ndarray:
+        """Dead-reckoning pose drift since each landmark's last match, (N, C, 3, 3).
+
+        Linearised: a heading error v_i made at scan i (position p_i) moves every
+        later position by (p - p_i) rotated by 90 degrees times the error, so
+        between the last match j and now (pose p), with a = sum v_i, b = sum
+        v_i p_i, c = sum v_i p_i p_i^T and Pxy = sum of the position covariances
+        over the scans j < i < k,
+
+            D_xy = Pxy + J (a p p^T - p b^T - b p^T + c) J^T,
+            D_xh = J (a p - b),  D_hh = a,   J = [[0, -1], [1, 0]].
+
+        The current scan's own increment is the pose covariance already in S,
+        so a landmark matched in the previous scan gets no drift.
+        """
+        a, b, c, pxy = self._drift_window(ps, cols)
+        p = ps.poses[:, None, :2]
+        outer = a[..., None, None] * (p[..., :, None] * p[..., None, :])
+        m = outer - p[..., :, None] * b[..., None, :] - b[..., :, None] * p[..., None, :] + c
+        rot = np.array([[0.0, -1.0], [1.0, 0.0]])
+        drift = np.empty((*a.shape, 3, 3))
+        drift[..., :2, :2] = pxy + rot @ m @ rot.T
+        cross = np.einsum("ij,ncj->nci", rot, a[..., None] * p - b)
+        drift[..., :2, 2] = cross
+        drift[..., 2, :2] = cross
+        drift[..., 2, 2] = a
+        return drift
+
+    def _update_existence(
+        self, ps: ParticleSet, matched: np.ndarray, ambiguous: np.ndarray, drifting: np.ndarray
+    ) -> None:
         """Existence counters: +1 when matched, -1 when expected in view but missed.
 
         A landmark is removed when its counter falls below zero, and a tentative
@@ -488,7 +622,12 @@ class FastSLAM:
         in view or not: false detections are not seen twice, and one that left
         the field of view would otherwise never be charged. "In view" keeps a 5%
         margin inside the range and the field of view, so that a landmark the
-        pose error puts just outside the sensor's reach is not charged.
+        pose error puts just outside the sensor's reach is not charged. A
+        landmark that was the best match of a discarded measurement
+        (``ambiguous``) is neither credited nor charged: the scan saw something
+        where it stands. A match restarts the landmark's revisit drift
+        (``last_seen``) unless it needed that drift to pass the gate
+        (``drifting``): the pose has not caught up with the landmark yet.
         """
         cols = np.flatnonzero(ps.exists.any(axis=0))
         if not cols.size:
@@ -497,9 +636,11 @@ class FastSLAM:
         in_view = (z_hat[..., 0] < 0.95 * self.sensor_range) & (np.abs(z_hat[..., 1]) < 0.475 * self.field_of_view)
         exists = ps.exists[:, cols]
         hit = matched[:, cols] & exists
-        miss = in_view & exists & ~matched[:, cols]
+        ps.last_seen[:, cols] = np.where(hit & ~drifting[:, cols], self._scan_count, ps.last_seen[:, cols])
+        unseen = exists & ~matched[:, cols] & ~ambiguous[:, cols]
+        miss = in_view & unseen
         before = ps.existence[:, cols]
-        tentative_unconfirmed = exists & ~matched[:, cols] & (before == 1)
+        tentative_unconfirmed = unseen & (before == 1)
         counter = before + hit.astype(np.int32) - miss.astype(np.int32)
         ps.existence[:, cols] = counter
         ps.exists[:, cols] = exists & (counter >= 0) & ~tentative_unconfirmed
@@ -652,6 +793,14 @@ class FastSLAM:
 
     def __repr__(self) -> str:
         return f"FastSLAM(name={self.name!r}, n_particles={self.n_particles}, plan={self.plan.describe()})"
+
+
+def _drift_position_trace(window: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """trace(D_xy) of a drift window (..., 11) at positions p (..., 2) (see FastSLAM._revisit_drift):
+    trace(Pxy) + a |p|^2 - 2 p.b + trace(c), since the rotation keeps the trace."""
+    a, b = window[..., 0], window[..., 1:3]
+    trace_c = window[..., 3] + window[..., 6]
+    return window[..., 7] + window[..., 10] + a * np.sum(p**2, axis=-1) - 2 * np.sum(p * b, axis=-1) + trace_c
 
 
 def _index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[Any, Any]:

@@ -39,6 +39,8 @@ class ParticleSet:
         association particles hold different landmarks.
     existence : ndarray of int32, shape (N, M)
         Existence counter of each landmark (matched minus expected-but-missed).
+    last_seen : ndarray of int32, shape (N, M)
+        The scan (counted from 1) in which each landmark was last matched.
     """
 
     poses: np.ndarray
@@ -48,6 +50,7 @@ class ParticleSet:
     landmark_covs: np.ndarray
     exists: np.ndarray
     existence: np.ndarray
+    last_seen: np.ndarray
 
     @classmethod
     def start(cls, n: int, pose: np.ndarray, capacity: int) -> ParticleSet:
@@ -60,6 +63,7 @@ class ParticleSet:
             landmark_covs=np.zeros((n, capacity, 2, 2)),
             exists=np.zeros((n, capacity), dtype=bool),
             existence=np.zeros((n, capacity), dtype=np.int32),
+            last_seen=np.zeros((n, capacity), dtype=np.int32),
         )
 
     @property
@@ -82,6 +86,7 @@ class ParticleSet:
         self.landmark_covs = np.concatenate([self.landmark_covs, np.zeros((self.n, grow, 2, 2))], axis=1)
         self.exists = np.concatenate([self.exists, np.zeros((self.n, grow), dtype=bool)], axis=1)
         self.existence = np.concatenate([self.existence, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
+        self.last_seen = np.concatenate([self.last_seen, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
 
     def free_slots(self, rows: np.ndarray) -> np.ndarray:
         """The first free landmark slot of each particle in ``rows`` (growing the arrays if one has none)."""
@@ -106,6 +111,7 @@ class ParticleSet:
         self.landmark_covs = self.landmark_covs[indices]
         self.exists = self.exists[indices]
         self.existence = self.existence[indices]
+        self.last_seen = self.last_seen[indices]
         self.log_weights = np.zeros(len(indices))
 
     def pose_mean(self, weights: np.ndarray | None = None) -> np.ndarray:
@@ -138,6 +144,39 @@ class ParticleSet:
         spread = dev[..., :, None] * dev[..., None, :] + self.landmark_covs[:, ids]  # (N, K, 2, 2)
         cov = np.tensordot(w, spread, axes=1)
         return ids, mean, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+    def map_around(
+        self, index: int, weights: np.ndarray | None = None, gate: float = 9.21
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Slots (K,), weighted means (K, 2) and mixture covariances (K, 2, 2) of particle
+        ``index``'s landmarks, each averaged over the particles that agree with it.
+
+        For estimated association, where particles hold different maps. A particle
+        agrees on a landmark when it holds the same slot (resampled copies share
+        the slots of their common ancestor) at a squared Mahalanobis distance
+        below ``gate`` under the sum of the two covariances; the reference
+        particle always agrees with itself, so its map is returned when no other
+        does. This is the known-association summary restricted to the particles
+        whose association matches ``index``'s.
+        """
+        w = self.weights() if weights is None else weights
+        slots = np.flatnonzero(self.exists[index])
+        means, covs = self.landmark_means[:, slots], self.landmark_covs[:, slots]  # (N, K, 2), (N, K, 2, 2)
+        dev = means - means[index]
+        s = covs + covs[index]
+        det = s[..., 0, 0] * s[..., 1, 1] - s[..., 0, 1] * s[..., 1, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            quad = s[..., 1, 1] * dev[..., 0] ** 2 - 2 * s[..., 0, 1] * dev[..., 0] * dev[..., 1]
+            d2 = (quad + s[..., 0, 0] * dev[..., 1] ** 2) / det
+        agree = self.exists[:, slots] & np.isfinite(d2) & (d2 < gate)
+        agree[index] = True
+        share = w[:, None] * agree  # (N, K)
+        share /= share.sum(axis=0)
+        mean = np.einsum("nk,nkd->kd", share, means)
+        dev = means - mean
+        spread = dev[..., :, None] * dev[..., None, :] + covs
+        cov = np.einsum("nk,nkij->kij", share, spread)
+        return slots, mean, 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
     def particle_map(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Slots (K,), means (K, 2) and covariances (K, 2, 2) of one particle's landmarks."""

@@ -98,6 +98,8 @@ _FILTER_OPTIONS = {
     "association",
     "gate_accept",
     "gate_new",
+    "revisit_drift",
+    "max_revisit_drift",
     "sensor_range",
     "field_of_view",
 }

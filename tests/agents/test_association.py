@@ -89,6 +89,93 @@ def test_each_landmark_is_matched_at_most_once_per_scan():
     assert np.all(counts == 2)  # the second measurement is beyond the new-landmark gate of nothing: a new one
 
 
+def _planted(est, means, covs, existence):
+    """Reset ``est`` at the origin with the same landmarks planted in every particle."""
+    est.reset(np.zeros(3))
+    ps = est.particles
+    k = len(means)
+    ps.landmark_means[:, :k] = means
+    ps.landmark_covs[:, :k] = covs
+    ps.exists[:, :k] = True
+    ps.existence[:, :k] = existence
+    return ps
+
+
+def test_ml_picks_the_most_likely_landmark_not_the_nearest_in_mahalanobis_distance():
+    est = make_ml(n=5)
+    # an established landmark with a tight covariance, and a fresh one 0.3 m behind it with a wide one
+    ps = _planted(est, [[10.0, 0.0], [10.3, 0.0]], [np.eye(2) * 0.01, np.eye(2) * 1.0], [20, 2])
+    # 0.1 m beyond the tight one: d2 0.5 to it, 0.04 to the wide one, but the tight one is likelier
+    est.update(np.array([-1]), np.array([10.1]), np.array([0.0]))
+    assert np.all(ps.landmark_covs[:, 0, 0, 0] < 0.01)  # the tight one was updated
+    assert np.allclose(ps.landmark_covs[:, 1], np.eye(2))  # the wide one was not
+    assert np.all(ps.exists.sum(axis=1) == 2)
+
+
+def test_a_discarded_measurement_does_not_remove_a_tentative_landmark():
+    est = make_ml(n=5)
+    est.reset(np.zeros(3))
+    est.update(np.array([-1]), np.array([10.0]), np.array([0.0]))  # tentative landmark
+    s = est.particles.landmark_covs[0, 0, 0, 0] + SIGMA_R**2  # range variance of the innovation
+    offset = np.sqrt(13.0 * s)  # d2 = 13: between the gates (9.21, 18.4)
+    est.update(np.array([-1]), np.array([10.0 + offset]), np.array([0.0]))
+    ps = est.particles
+    assert np.all(ps.exists.sum(axis=1) == 1)  # neither removed nor duplicated
+    assert np.all(ps.existence[:, 0] == 1)  # neither credited nor charged
+
+
+def _drive_blind(est, positions, increment):
+    """Record one scan's drift increment (a predicted pose covariance) at each position, seeing nothing."""
+    ps = est.particles
+    for p in positions:
+        est._scan_count += 1
+        ps.poses[:, :2] = p
+        est._predicted_covs = np.broadcast_to(increment, (ps.n, 3, 3))
+        est._record_drift(ps)
+
+
+def test_revisit_drift_is_the_linearised_dead_reckoning_drift(rng):
+    est = make_ml(n=3, max_revisit_drift=np.inf)
+    ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    positions = rng.uniform(-5, 5, size=(12, 2))
+    increment = np.diag([0.02, 0.03, 0.004])
+    _drive_blind(est, positions, increment)
+    ps.last_seen[:, 0] = 4  # last matched in scan 4
+    est._scan_count += 1  # the current scan (13): its own increment is the pose covariance, not drift
+    ps.poses[:, :2] = [1.0, 2.0]
+    drift = est._revisit_drift(ps, np.array([0]))[0, 0]
+    expected = np.zeros((3, 3))
+    for p_i in positions[4:]:  # the scans after the last match: 5..12
+        d = np.array([1.0, 2.0]) - p_i
+        f = np.array([[1.0, 0.0, -d[1]], [0.0, 1.0, d[0]], [0.0, 0.0, 1.0]])  # a heading error moves what follows
+        expected += f @ increment @ f.T
+    assert np.allclose(drift, expected)
+    spread = est._drift_spread(ps, np.array([0]), 7.0)[0, 0]  # the candidate window's cheap form
+    assert np.isclose(spread, np.trace(expected[:2, :2]) + 49.0 * expected[2, 2])
+    ps.last_seen[:, 0] = 12  # matched in the previous scan: no drift
+    assert np.allclose(est._revisit_drift(ps, np.array([0])), 0.0)
+    ps.last_seen[:, 0] = 4
+    est.max_revisit_drift = 0.5  # capped: scaled down to a position standard deviation of 0.5 m
+    capped = est._revisit_drift(ps, np.array([0]))[0, 0]
+    assert np.isclose(np.trace(capped[:2, :2]), 0.25)
+    assert np.allclose(capped, expected * 0.25 / np.trace(expected[:2, :2]))
+    assert np.isclose(est._drift_spread(ps, np.array([0]), 7.0)[0, 0], 0.25 + 49.0 * capped[2, 2])
+
+
+@pytest.mark.parametrize(("revisit_drift", "landmarks"), [(False, 2), (True, 1)])
+def test_revisit_drift_reassociates_a_landmark_seen_long_ago(revisit_drift, landmarks):
+    est = make_ml(n=5, revisit_drift=revisit_drift)
+    ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    _drive_blind(est, np.zeros((99, 2)), np.diag([0.01, 0.01, 1e-6]))
+    ps.last_seen[:, 0] = 1
+    # the pose has drifted 0.7 m since: d2 = 0.7^2 / 0.02 = 24.5 without the drift (beyond gate_new),
+    # about 0.5 with the 99 scans' 0.99 m^2 of it
+    est.update(np.array([-1]), np.array([10.7]), np.array([0.0]))
+    assert np.all(ps.exists.sum(axis=1) == landmarks)
+    if revisit_drift:
+        assert np.all(ps.last_seen[:, 0] == 1)  # matched only thanks to the drift: it keeps running
+
+
 def test_ml_grows_the_landmark_arrays(rng):
     est = make_ml(landmark_capacity=2)
     drive(est, 30, rng)
@@ -117,6 +204,7 @@ def test_known_association_skips_unassociated_measurements():
     [
         ({"association": "nearest"}, "association"),
         ({"gate_accept": 20.0, "gate_new": 10.0}, "gate"),
+        ({"max_revisit_drift": 0.0}, "max_revisit_drift"),
         ({"exact_weight": True, "name": "fastslam2"}, "exact_weight"),
     ],
 )
@@ -125,9 +213,10 @@ def test_bad_association_options(kwargs, culprit):
         make_ml(**kwargs)
 
 
-# 1.5 x the 10-seed maxima of benchmarks/bench_association.py (benchmarks/results/association.json):
-# ml: path 1.28 m, final map 2.08 m, 4 spurious; with clutter: path 1.37 m, map 1.21 m, 3 spurious.
-ML_BOUNDS = {"ml": (1.9, 3.1, 6), "ml_clutter": (2.1, 1.8, 5)}
+# benchmarks/bench_association.py (benchmarks/results/association.json), 50 paired runs: 1.5 x the
+# largest path and map errors (ml: 1.94 m, 2.30 m; with clutter: 1.49 m, 1.46 m), and the most
+# spurious landmarks that survived with clutter (3); the ml runs of these seeds left none.
+ML_BOUNDS = {"ml": (2.9, 3.5, 3), "ml_clutter": (2.2, 2.2, 3)}
 
 
 @pytest.mark.slow

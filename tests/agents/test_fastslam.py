@@ -233,6 +233,27 @@ def test_particle_set_grows_capacity():
     assert ps.landmark_means[0, 1, 0] == 4.0
 
 
+def test_map_around_averages_only_the_particles_that_agree():
+    ps = ParticleSet.start(3, np.zeros(3), 2)
+    ps.exists[:, 0] = True
+    ps.landmark_covs[:, 0] = np.eye(2) * 0.01
+    ps.landmark_means[:, 0] = [[10.0, 0.0], [10.1, 0.0], [15.0, 0.0]]  # the third holds another landmark there
+    ps.exists[1, 1] = True  # a landmark only particle 1 holds
+    ps.landmark_means[1, 1] = [3.0, 3.0]
+    ps.landmark_covs[1, 1] = np.eye(2) * 0.01
+    ps.log_weights = np.log([0.5, 0.3, 0.2])
+    slots, means, covs = ps.map_around(0)
+    assert slots.tolist() == [0]
+    # particles 0 and 1 agree (d2 = 0.01 / 0.02 = 0.5): their weighted mean, renormalised over the two
+    assert np.allclose(means[0], [(0.5 * 10.0 + 0.3 * 10.1) / 0.8, 0.0])
+    spread = 0.5 * 0.3 / 0.8**2 * 0.1**2  # the weighted variance of the two means along x
+    assert np.isclose(covs[0, 0, 0], 0.01 + spread)
+    assert np.isclose(covs[0, 1, 1], 0.01)
+    slots, means, _ = ps.map_around(1)
+    assert slots.tolist() == [0, 1] and np.allclose(means[1], [3.0, 3.0])
+    assert np.allclose(ps.map_around(2)[1], [[15.0, 0.0]])  # nobody agrees with particle 2: its own map
+
+
 def test_unknown_name_lists_the_valid_ones():
     with pytest.raises(ValueError, match="fastslam2") as err:
         agents.make("fastslam3")
