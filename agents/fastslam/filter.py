@@ -566,9 +566,14 @@ class FastSLAM:
         return a, window[..., 1:3], window[..., 3:7].reshape(*a.shape, 2, 2), window[..., 7:11].reshape(*a.shape, 2, 2)
 
     def _drift_cap(self, position_trace: np.ndarray) -> np.ndarray:
-        """The factor that scales a drift down to ``max_revisit_drift`` (position standard deviation)."""
-        with np.errstate(divide="ignore"):
-            return np.minimum(1.0, self.max_revisit_drift**2 / position_trace)
+        """The factor that scales a drift down to ``max_revisit_drift`` (position standard deviation).
+
+        Only a trace above the cap is scaled: a window the prefix sums' rounding
+        leaves at zero or a hair below it keeps the factor 1 (a ratio there
+        would flip the drift's sign)."""
+        cap = self.max_revisit_drift**2
+        over = position_trace > cap
+        return np.where(over, cap / np.where(over, position_trace, 1.0), 1.0)
 
     def _drift_spread(self, ps: ParticleSet, cols: np.ndarray, distance: float) -> np.ndarray:
         """trace(D_xy) + distance^2 D_hh of :meth:`_revisit_drift`'s D, (N, C), without forming D.

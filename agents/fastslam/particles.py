@@ -178,10 +178,6 @@ class ParticleSet:
         cov = np.einsum("nk,nkij->kij", share, spread)
         return slots, mean, 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
-    def particle_map(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Slots (K,), means (K, 2) and covariances (K, 2, 2) of one particle's landmarks."""
-        slots = np.flatnonzero(self.exists[index])
-        return slots, self.landmark_means[index, slots].copy(), self.landmark_covs[index, slots].copy()
 
 
 def normalise_log_weights(log_weights: np.ndarray) -> np.ndarray:

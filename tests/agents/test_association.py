@@ -160,6 +160,8 @@ def test_revisit_drift_is_the_linearised_dead_reckoning_drift(rng):
     assert np.isclose(np.trace(capped[:2, :2]), 0.25)
     assert np.allclose(capped, expected * 0.25 / np.trace(expected[:2, :2]))
     assert np.isclose(est._drift_spread(ps, np.array([0]), 7.0)[0, 0], 0.25 + 49.0 * capped[2, 2])
+    # a trace at or a rounding error below zero is left alone, not scaled (a ratio would flip its sign)
+    assert np.array_equal(est._drift_cap(np.array([-1e-18, 0.0, 0.1, 1.0])), [1.0, 1.0, 1.0, 0.25])
 
 
 @pytest.mark.parametrize(("revisit_drift", "landmarks"), [(False, 2), (True, 1)])
