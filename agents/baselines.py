@@ -27,11 +27,12 @@ class DeadReckoning:
         Default step [s] when an observation carries no ``dt``.
     """
 
-    association = "known"
+    association_mode = "known"
 
     def __init__(self, motion_model: MotionModel, dt: float) -> None:
         self.motion_model, self.dt = motion_model, float(dt)
         self.measurement_model = RangeBearingModel()
+        self._path: list[np.ndarray] = []
 
     def reset(self, initial_pose: np.ndarray, *, seed: int | None = None) -> None:
         """Start at ``initial_pose`` with an empty map (``seed`` is unused: nothing is random)."""

@@ -8,7 +8,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Estimator", "SLAMEstimate", "check_observation"]
+__all__ = ["ASSOCIATION_MODES", "Estimator", "ReportsDiagnostics", "SLAMEstimate", "check_observation"]
+
+#: How an estimator's map is scored: "known" by landmark id, "ml" as a point set (ids mean nothing).
+ASSOCIATION_MODES = ("known", "ml")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,7 +52,17 @@ class Estimator(Protocol):
     with ``obs["odometry"]`` over ``obs.get("dt")`` (the estimator's own dt when
     absent) and, when ``obs["mask"]`` has a slot set, updates with the masked
     ``landmark_ids``, ``ranges`` and ``bearings``.
+
+    ``association_mode`` tells the harness how to score the map: ``"known"``
+    (the estimate's landmark ids are the true ids) or ``"ml"`` (the ids are the
+    estimator's own; the map is compared with the truth as a point set). Every
+    member, ``path`` included, must be readable before ``reset`` (``path`` is
+    then empty), so that ``isinstance(est, agents.Estimator)`` holds for a new
+    estimator. An estimator may also report counts through ``diagnostics()``
+    (:class:`ReportsDiagnostics`).
     """
+
+    association_mode: str
 
     def reset(self, initial_pose: np.ndarray, *, seed: int | None = None) -> None:
         """Start from a known pose with an empty map."""
@@ -74,6 +87,15 @@ class Estimator(Protocol):
     @property
     def path(self) -> np.ndarray:
         """Pose estimates after each observe/predict call, shape (T, 3)."""
+        ...
+
+
+@runtime_checkable
+class ReportsDiagnostics(Protocol):
+    """An estimator that reports counts (resamplings, repairs, N_eff per scan) for the experiment's records."""
+
+    def diagnostics(self) -> dict[str, Any]:
+        """JSON-able counts; ``resample_count``, ``repairs`` (slot -> count) and ``ess`` (list) are read."""
         ...
 
 

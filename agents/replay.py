@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.estimator import Estimator
+from agents.estimator import Estimator, ReportsDiagnostics
 from slam_env.log import EpisodeLog
 
 __all__ = ["RunResult", "finite_mean", "replay"]
@@ -139,7 +139,7 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
     true_lms = log.true_landmarks
     t = log.n_steps
     # estimated association: the estimate's ids mean nothing, so maps are compared as point sets
-    by_id = getattr(estimator, "association", "known") == "known"
+    by_id = estimator.association_mode == "known"
     true_ids_seen: set[int] = set()
     scan_index = {int(k): s for s, k in enumerate(log.scan_steps)}
     landmark_error = np.full(t, np.nan)
@@ -191,7 +191,7 @@ def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
         landmarks[cols] = est.landmark_means[rows]
     map_ospa = ospa(est.landmark_means, true_lms) if len(true_lms) else float("nan")
     position_error = np.linalg.norm(path[:, :2] - log.true_poses[:, :2], axis=1)
-    diagnostics = estimator.diagnostics() if hasattr(estimator, "diagnostics") else {}
+    diagnostics = estimator.diagnostics() if isinstance(estimator, ReportsDiagnostics) else {}
     return RunResult(
         times=log.times.copy(),
         path=path,

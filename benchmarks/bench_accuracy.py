@@ -25,7 +25,7 @@ def one_run(task: tuple[str, int]) -> dict:
     log = slam_env.simulate("paper41", noise, seed=seed)
     rows = []
     for name in PRESETS:
-        est = agents.from_log_config(name, log.config, log.true_landmarks.shape[0], seed=1000 + seed)
+        est = agents.make(name, log.config, n_landmarks=log.true_landmarks.shape[0], seed=1000 + seed)
         result = agents.replay(est, log)
         rows.append(
             {

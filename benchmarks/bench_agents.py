@@ -22,7 +22,7 @@ PRESETS = ("fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid")
 
 def time_loop(name: str, n_particles: int, log: slam_env.EpisodeLog) -> dict:
     """Replay the log once, timing the control steps and the scans separately."""
-    est = agents.from_log_config(name, log.config, log.true_landmarks.shape[0], n_particles=n_particles, seed=1)
+    est = agents.make(name, log.config, n_landmarks=log.true_landmarks.shape[0], n_particles=n_particles, seed=1)
     est.reset(log.initial_pose)
     predict_s = update_s = 0.0
     start = time.perf_counter()

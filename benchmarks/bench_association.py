@@ -51,7 +51,7 @@ def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict
     row: dict = {"seed": seed, "repeat": repeat}
     for label, log, association in (("known", oracle, "known"), ("ml", hidden, "ml"), ("ml_clutter", cluttered, "ml")):
         options = dict(ml_options or {}) if association == "ml" else {}
-        est = agents.from_log_config("hybrid", log.config, 41, seed=filter_seed, association=association, **options)
+        est = agents.make("hybrid", log.config, n_landmarks=41, seed=filter_seed, association=association, **options)
         result = agents.replay(est, log)
         final = est.estimate().landmark_means
         row[label] = {

@@ -56,7 +56,7 @@ def main() -> dict[str, float]:
     log = slam_env.simulate("paper41", "low", seed=0)
     estimators = {
         "dead reckoning": DeadReckoning(),
-        "hybrid": agents.from_log_config("hybrid", log.config, 41, seed=0),
+        "hybrid": agents.make("hybrid", log.config, n_landmarks=41, seed=0),
     }
     errors = {}
     for label, est in estimators.items():

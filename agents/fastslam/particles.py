@@ -1,22 +1,15 @@
-"""The particle state as arrays with the particle axis first, resampling, and weighted summaries."""
+"""The particle state as arrays with the particle axis first, and its weighted summaries."""
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 
 import numpy as np
 
-from slam_env.geometry import wrap_angle
+from agents.fastslam.resampling import normalise_log_weights
+from agents.gwi.angles import wrap_angle
 
-__all__ = [
-    "RESAMPLERS",
-    "ParticleSet",
-    "effective_sample_size",
-    "normalise_log_weights",
-    "stratified_resample",
-    "systematic_resample",
-]
+__all__ = ["ParticleSet"]
 
 
 @dataclasses.dataclass
@@ -177,50 +170,3 @@ class ParticleSet:
         spread = dev[..., :, None] * dev[..., None, :] + covs
         cov = np.einsum("nk,nkij->kij", share, spread)
         return slots, mean, 0.5 * (cov + np.swapaxes(cov, -1, -2))
-
-
-
-def normalise_log_weights(log_weights: np.ndarray) -> np.ndarray:
-    """exp(log w - logsumexp(log w)): normalised weights without overflow or underflow to all-zero.
-
-    Raises
-    ------
-    FloatingPointError
-        If no log-weight is finite (the filter has diverged).
-    """
-    top = np.max(log_weights)
-    if not np.isfinite(top):
-        raise FloatingPointError(f"particle log-weights are not finite (max {top}); the filter diverged")
-    w = np.exp(log_weights - top)
-    return w / w.sum()
-
-
-def effective_sample_size(weights: np.ndarray) -> float:
-    """N_eff = 1 / sum w_i^2 for normalised weights."""
-    return float(1.0 / np.dot(weights, weights))
-
-
-def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Indices drawn by systematic resampling: one uniform offset, N evenly spaced pointers."""
-    n = len(weights)
-    positions = (rng.random() + np.arange(n)) / n
-    return _indices(weights, positions)
-
-
-def stratified_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Indices drawn by stratified resampling: one uniform pointer in each of N strata."""
-    n = len(weights)
-    positions = (rng.random(n) + np.arange(n)) / n
-    return _indices(weights, positions)
-
-
-def _indices(weights: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    cumulative = np.cumsum(weights)
-    cumulative[-1] = 1.0  # guard against round-off leaving the last pointer uncovered
-    return np.searchsorted(cumulative, positions, side="right").astype(np.int64)
-
-
-RESAMPLERS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] = {
-    "systematic": systematic_resample,
-    "stratified": stratified_resample,
-}

@@ -1,17 +1,18 @@
-"""The five estimators as plans of the one FastSLAM framework, and :func:`make`."""
+"""The five estimators as plans of the one FastSLAM framework, and :func:`make`, the one way to build them."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
+import inspect
 
-from agents.fastslam.filter import FastSLAM, Plan
+from agents.fastslam.filter import FastSLAM
+from agents.fastslam.plan import Plan
+from agents.fastslam.settings import FastSLAMSettings, settings_for
 from agents.gwi import CubatureRule, Linearization, UnscentedTransform
-from agents.models import BicycleModel, motion_model_for
 
-__all__ = ["PRESETS", "for_log", "from_log_config", "make"]
+__all__ = ["PRESETS", "build", "for_log", "make", "plan_options"]
 
 
 def fastslam1_plan(**_: Any) -> Plan:
@@ -84,104 +85,87 @@ PRESETS: dict[str, Callable[..., Plan]] = {
     "hybrid": hybrid_plan,
 }
 
-_PLAN_OPTIONS = {"ufastslam": {"ut"}}
-_FILTER_OPTIONS = {
-    "motion_model",
-    "control_noise_cov",
-    "measurement_noise_cov",
-    "measurement_model",
-    "dt",
-    "resampler",
-    "resample_threshold",
-    "exact_weight",
-    "landmark_capacity",
-    "association",
-    "gate_accept",
-    "gate_new",
-    "revisit_drift",
-    "max_revisit_drift",
-    "sensor_range",
-    "field_of_view",
-}
+
+def plan_options(name: str) -> frozenset[str]:
+    """The options preset ``name``'s plan factory takes (``ut`` for ufastslam), read from its signature."""
+    params = inspect.signature(PRESETS[name]).parameters.values()
+    return frozenset(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY or (
+        p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD))
+
+
+def build(preset: str | Plan, settings: FastSLAMSettings, *, seed: int | None = None, name: str | None = None,
+          **plan_kwargs: Any) -> FastSLAM:
+    """The estimator of ``preset`` (a name of :data:`PRESETS` or a :class:`Plan`) with ``settings``.
+
+    ``plan_kwargs`` go to the preset's plan factory (``ut`` for ufastslam); an
+    option the factory does not take is a ``ValueError``.
+    """
+    if isinstance(preset, Plan):
+        if plan_kwargs:
+            raise ValueError(f"plan options {sorted(plan_kwargs)} apply to preset names, not to a Plan")
+        return FastSLAM(preset, settings, seed=seed, name=name or "custom")
+    if not isinstance(preset, str) or preset not in PRESETS:
+        raise ValueError(f"unknown estimator {preset!r}; valid names are {sorted(PRESETS)} (or pass an agents.Plan)")
+    unknown = sorted(set(plan_kwargs) - plan_options(preset))
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown} for {preset!r}")
+    return FastSLAM(PRESETS[preset](**plan_kwargs), settings, seed=seed, name=name or preset)
 
 
 def make(
-    name: str,
+    preset: str | Plan,
+    source: Any = None,
     *,
     env: Any = None,
     n_particles: int = 100,
     seed: int | None = None,
+    n_landmarks: int | None = None,
     **options: Any,
 ) -> FastSLAM:
-    """Build one of the five estimators.
+    """Build one of the five estimators, or a custom :class:`Plan`.
 
     Parameters
     ----------
-    name : {"fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid"}
-    env : gymnasium.Env, optional
-        A ``slam_env`` env: the motion model (bicycle with its wheelbase), dt, Q,
-        R and the number of landmarks are read from ``env.unwrapped.config``.
+    preset : {"fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid"} or Plan
+    source : gymnasium env, slam_env.EnvConfig or slam_env.EpisodeLog, optional
+        Where the models, dt, Q, R, the sensor's reach and the number of
+        landmarks come from (:func:`agents.fastslam.settings.settings_for`).
+    env : gymnasium env, optional
+        The same as ``source`` (kept for ``make(name, env=env)``).
     n_particles : int
     seed : int, optional
         Seed of the estimator's own generator.
+    n_landmarks : int, optional
+        Initial landmark capacity when the source does not say (an EnvConfig).
     **options
-        Without ``env``: ``motion_model``, ``control_noise_cov``,
-        ``measurement_noise_cov`` and ``dt`` are required. Any preset also takes
-        ``resampler``, ``resample_threshold``, ``landmark_capacity``,
-        ``measurement_model``; ``fastslam2`` (and the proposal presets) take
-        ``exact_weight``; ``ufastslam`` takes ``ut``. An explicit option
-        overrides what ``env`` says.
+        Any field of :class:`FastSLAMSettings` (``association``, ``gate_new``,
+        ``exact_weight``, ``motion_model``, ...), overriding the source, and the
+        preset's plan options (``ut`` for ufastslam). Without a source,
+        ``motion_model``, ``control_noise_cov``, ``measurement_noise_cov`` and
+        ``dt`` are required.
 
     Raises
     ------
     ValueError
-        For an unknown name (the message lists the valid ones), an unknown
-        option, or a missing model without ``env``.
+        For an unknown name or option (the message lists the valid ones), or
+        a missing model without a source.
     """
-    if name not in PRESETS:
-        raise ValueError(f"unknown estimator {name!r}; valid names are {sorted(PRESETS)}")
-    plan_keys = _PLAN_OPTIONS.get(name, set())
-    unknown = sorted(set(options) - _FILTER_OPTIONS - plan_keys)
+    if source is not None and env is not None:
+        raise ValueError("pass the world as source= or env=, not both")
+    if isinstance(preset, str) and preset not in PRESETS:
+        raise ValueError(f"unknown estimator {preset!r}; valid names are {sorted(PRESETS)} (or pass an agents.Plan)")
+    plan_keys = plan_options(preset) if isinstance(preset, str) else frozenset()
+    plan_kwargs = {k: options.pop(k) for k in plan_keys if k in options}
+    unknown = sorted(set(options) - set(FastSLAMSettings.field_names()))
     if unknown:
-        valid = sorted(_FILTER_OPTIONS | plan_keys)
-        raise ValueError(f"unknown option(s) {unknown} for {name!r}; valid options are {valid}")
-    plan = PRESETS[name](**{k: options.pop(k) for k in plan_keys if k in options})
-    settings: dict[str, Any] = {}
-    if env is not None:
-        config = env.unwrapped.config
-        settings = {
-            "motion_model": BicycleModel(config.wheelbase),
-            "control_noise_cov": config.control_noise_cov,
-            "measurement_noise_cov": config.measurement_noise_cov,
-            "dt": config.dt,
-            "landmark_capacity": max(env.unwrapped.scenario.n_landmarks, 1),
-            "sensor_range": config.max_range,
-            "field_of_view": config.field_of_view,
-        }
-    settings.update(options)
-    missing = [k for k in ("motion_model", "control_noise_cov", "measurement_noise_cov", "dt") if k not in settings]
-    if missing:
-        raise ValueError(f"make({name!r}) without env= needs {missing}")
-    return FastSLAM(plan, n_particles=n_particles, seed=seed, name=name, **settings)
+        valid = sorted(set(FastSLAMSettings.field_names()) - {"n_particles"} | plan_keys)
+        raise ValueError(f"unknown option(s) {unknown} for {preset!r}; valid options are {valid}")
+    settings = settings_for(source if source is not None else env, n_landmarks=n_landmarks, n_particles=n_particles,
+                            **options)
+    return build(preset, settings, seed=seed, **plan_kwargs)
 
 
-def from_log_config(name: str, config: Any, n_landmarks: int = 64, **kwargs: Any) -> FastSLAM:
-    """:func:`make` for a :class:`slam_env.EnvConfig` (as stored in an EpisodeLog)."""
-    kwargs.setdefault("motion_model", BicycleModel(config.wheelbase))
-    kwargs.setdefault("control_noise_cov", np.asarray(config.control_noise_cov))
-    kwargs.setdefault("measurement_noise_cov", np.asarray(config.measurement_noise_cov))
-    kwargs.setdefault("dt", config.dt)
-    kwargs.setdefault("landmark_capacity", max(n_landmarks, 1))
-    kwargs.setdefault("sensor_range", config.max_range)
-    kwargs.setdefault("field_of_view", config.field_of_view)
-    return make(name, **kwargs)
-
-
-def for_log(name: str, log: Any, **kwargs: Any) -> FastSLAM:
-    """:func:`make` for an :class:`slam_env.EpisodeLog`: its config, its landmark count, the
-    motion model it was recorded with (``log.metadata["motion_model"]``) and the estimator
-    settings it recommends (``log.metadata["estimator_defaults"]``); ``kwargs`` override them."""
-    kwargs.setdefault("motion_model", motion_model_for(log.metadata, log.config.wheelbase))
-    for key, value in log.metadata.get("estimator_defaults", {}).items():
-        kwargs.setdefault(key, value)
-    return from_log_config(name, log.config, max(len(log.true_landmarks), 1), **kwargs)
+def for_log(preset: str | Plan, log: Any, **kwargs: Any) -> FastSLAM:
+    """:func:`make` for an :class:`slam_env.EpisodeLog`: its config, landmark count, motion model
+    (``log.metadata["motion_model"]``) and, for a dataset, the recommended settings; ``kwargs`` override them."""
+    return make(preset, log, **kwargs)

@@ -3,8 +3,12 @@
 ``Linearization``, ``UnscentedTransform`` and ``CubatureRule`` share one
 interface, ``rule.transform(fn, mean, cov, *, jacobian=None, angle_dims=())``
 returning :class:`Moments`; the point rules share one :func:`point_transform`.
+The Gaussian helpers the filters use after a rule (the 2-D density and
+distance, the Kalman update) are in :mod:`agents.gwi.gaussian`. This package
+imports nothing from ``slam_env``.
 """
 
+from agents.gwi.angles import wrap_angle
 from agents.gwi.rules import (
     CubatureRule,
     GWIRule,
@@ -27,4 +31,5 @@ __all__ = [
     "UnscentedTransform",
     "point_transform",
     "psd_sqrt",
+    "wrap_angle",
 ]

@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from agents.gwi.sqrt import SqrtPolicy, SqrtReport, psd_sqrt
-from slam_env.geometry import wrap_angle
+from agents.gwi.angles import wrap_angle
 
 __all__ = [
     "CubatureRule",

@@ -23,16 +23,12 @@ from slam_env.datasets.text import DatasetError, read_table
 from slam_env.datasets.timeline import merge_timeline
 from slam_env.log import EpisodeLog
 
-__all__ = ["VICTORIA_ESTIMATOR", "VICTORIA_NOISE", "VICTORIA_SENSOR", "VICTORIA_TRUCK", "load_victoria"]
+__all__ = ["VICTORIA_NOISE", "VICTORIA_SENSOR", "VICTORIA_TRUCK", "load_victoria"]
 
 #: Filter noise for Victoria Park: tuned against the GPS over the first 2,500 scans (hybrid,
 #: ML association; see the README): per 25 ms dead-reckoning sample, speed 0.5 m/s and
 #: steering 0.02 rad; range 1 m and bearing 3 deg for the tree detections.
 VICTORIA_NOISE = NoiseConfig(sigma_v=0.5, sigma_g=0.02, sigma_r=1.0, sigma_b=math.radians(3.0))
-#: Estimator settings the log recommends (read by ``agents.for_log``): a wide new-landmark gate,
-#: because trees stand close together and a wrongly started landmark costs more than a
-#: discarded detection.
-VICTORIA_ESTIMATOR = {"gate_new": 40.0}
 #: Trees are expected to be detected within 30 m in the front half plane (the laser sees 180 deg
 #: and detections reach about 75 m, but far trees are mostly occluded); used by the existence
 #: counters of estimated association, not to drop detections.
@@ -153,7 +149,6 @@ def load_victoria(
             "source": "victoria_park",
             "motion_model": "truck",
             "truck": params,
-            "estimator_defaults": VICTORIA_ESTIMATOR,
             "time_offset_ms": t0_ms,
             "gps_fixes": len(gps_times),
             "gps_gaps_over_5s": int(np.sum(gaps > 5.0)),

@@ -44,7 +44,7 @@ def test_preset_stays_converged(logs, noise, name):
     pos_bound, lm_bound = BOUNDS[noise][name]
     for seed in range(3):
         log = logs[noise, seed]
-        est = agents.from_log_config(name, log.config, 41, seed=1000 + seed)
+        est = agents.make(name, log.config, n_landmarks=41, seed=1000 + seed)
         result = agents.replay(est, log)
         assert result.position_error_mean < pos_bound, (seed, result.position_error_mean)
         assert result.final_landmark_error < lm_bound, (seed, result.final_landmark_error)
@@ -60,7 +60,7 @@ def test_slam_beats_dead_reckoning_at_low_noise(logs):
     for seed in range(3):
         log = logs["low", seed]
         dead = agents.replay(DeadReckoning(), log)
-        hybrid = agents.replay(agents.from_log_config("hybrid", log.config, 41, seed=1000 + seed), log)
+        hybrid = agents.replay(agents.make("hybrid", log.config, n_landmarks=41, seed=1000 + seed), log)
         assert hybrid.position_error_mean < dead.position_error_mean
 
 
@@ -73,6 +73,6 @@ def test_accurate_sensor_makes_slam_far_better_than_dead_reckoning():
     noise = slam_env.NoiseConfig(0.3, math.radians(1.0), 0.01, math.radians(0.1))
     log = slam_env.simulate("paper41", noise, seed=0)
     dead = agents.replay(DeadReckoning(), log)
-    fastslam2 = agents.replay(agents.from_log_config("fastslam2", log.config, 41, seed=1), log)
+    fastslam2 = agents.replay(agents.make("fastslam2", log.config, n_landmarks=41, seed=1), log)
     # measured: 0.08 m against 0.97 m
     assert fastslam2.position_error_mean < 0.2 * dead.position_error_mean

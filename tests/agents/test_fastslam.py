@@ -217,9 +217,9 @@ def test_weights_stay_finite_with_many_particles_and_landmarks():
 
 
 def test_same_seed_is_bit_identical(paper41_log):
-    short = agents.replay(agents.from_log_config("hybrid", paper41_log.config, 41, seed=5), paper41_log)
-    again = agents.replay(agents.from_log_config("hybrid", paper41_log.config, 41, seed=5), paper41_log)
-    other = agents.replay(agents.from_log_config("hybrid", paper41_log.config, 41, seed=6), paper41_log)
+    short = agents.replay(agents.make("hybrid", paper41_log.config, n_landmarks=41, seed=5), paper41_log)
+    again = agents.replay(agents.make("hybrid", paper41_log.config, n_landmarks=41, seed=5), paper41_log)
+    other = agents.replay(agents.make("hybrid", paper41_log.config, n_landmarks=41, seed=6), paper41_log)
     np.testing.assert_array_equal(short.path, again.path)
     np.testing.assert_array_equal(short.landmarks, again.landmarks)
     assert not np.array_equal(short.path, other.path)

@@ -1,0 +1,359 @@
+"""Data association behind one small interface: known ids, or per-particle maximum likelihood.
+
+An association is built once per filter and reset per episode. For each scan
+it opens a :class:`ScanAssociation` that decides, measurement by measurement,
+which landmark slot each particle assigns it to and what it does with it
+(:class:`Decision`), places the landmarks that a scan starts, and closes the
+scan (bookkeeping after the weights are applied). A joint-compatibility test
+would be one more implementation of :class:`Association`.
+
+Statuses: ``UPDATE`` (a re-observed landmark: proposal and landmark update),
+``NEW`` (a new landmark, initialised after sampling), ``LATE`` (a landmark first
+seen earlier in the same scan: updated after its initialisation) and
+``DISCARD`` (ambiguous: between the gates).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Protocol
+
+import numpy as np
+
+from agents.fastslam.drift import RevisitDrift
+from agents.fastslam.existence import ExistenceCounters
+from agents.fastslam.particles import ParticleSet
+from agents.gwi.gaussian import mahalanobis_2d, wrapped_difference
+from agents.models import RangeBearingModel
+
+__all__ = [
+    "ASSOCIATIONS",
+    "DISCARD",
+    "LATE",
+    "NEW",
+    "UPDATE",
+    "Association",
+    "Decision",
+    "KnownAssociation",
+    "MaximumLikelihoodAssociation",
+    "ScanAssociation",
+]
+
+UPDATE, NEW, LATE, DISCARD = 0, 1, 2, 3
+
+
+@dataclasses.dataclass(frozen=True)
+class Decision:
+    """What every particle does with one measurement.
+
+    Attributes
+    ----------
+    slots : ndarray of int64, shape (N,)
+        The landmark slot of each particle (for ``NEW`` under ML association, a
+        placeholder until :meth:`ScanAssociation.place_new` gives the slot).
+    rows : dict
+        Status (``UPDATE``, ``NEW``, ``LATE``) -> the particles with it.
+    weight_rows, weight_terms : ndarray
+        Log-weight terms of the particles that neither update nor wait
+        (started or discarded under ML association); empty for known ids.
+    """
+
+    slots: np.ndarray
+    rows: dict[int, np.ndarray]
+    weight_rows: np.ndarray
+    weight_terms: np.ndarray
+
+    @classmethod
+    def of(cls, slots: np.ndarray, status: np.ndarray, weight_rows=None, weight_terms=None) -> Decision:
+        rows = {wanted: np.flatnonzero(status == wanted) for wanted in (UPDATE, NEW, LATE)}
+        empty = np.zeros(0, dtype=np.int64)
+        return cls(slots, rows, empty if weight_rows is None else weight_rows, empty if weight_terms is None else weight_terms)
+
+
+class ScanAssociation(Protocol):
+    """One scan's association (see the module docstring)."""
+
+    z: np.ndarray  # the scan's usable measurements, (K, 2)
+
+    def decide(self, k: int) -> Decision:
+        """The decision for measurement ``k`` given the particles as they are now."""
+        ...
+
+    def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        """The slots where the particles ``rows`` start a landmark (the arrays may grow)."""
+        ...
+
+    def close(self) -> None:
+        """Bookkeeping after the scan's weights are applied."""
+        ...
+
+
+class Association(Protocol):
+    """Known or estimated data association, as the filter uses it."""
+
+    name: str
+
+    def reset(self) -> None:
+        """A new episode."""
+        ...
+
+    def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> ScanAssociation:
+        """Open a scan of measurements ``z`` (K, 2) with ids (K,) (-1: unknown)."""
+        ...
+
+    def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ids (K,), means (K, 2) and covariances (K, 2, 2) of the map to report."""
+        ...
+
+    def diagnostics(self) -> dict[str, int]:
+        """Counts to report."""
+        ...
+
+
+# --------------------------------------------------------------------------- known ids
+class KnownAssociation:
+    """The measurement's landmark id is its association; slot = id, the same for every particle.
+
+    A measurement with id -1 (a false detection or a hidden id) cannot be used
+    and is counted in ``unassociated_measurements``.
+    """
+
+    name = "known"
+
+    def reset(self) -> None:
+        self.unassociated = 0
+
+    def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _KnownScan:
+        if np.any(ids < -1):
+            raise ValueError("landmark_ids must be >= 0, or -1 for an unassociated measurement")
+        unknown = ids == -1
+        if unknown.any():
+            self.unassociated += int(unknown.sum())
+            ids, z = ids[~unknown], z[~unknown]
+        return _KnownScan(ps, ids, z)
+
+    def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return ps.landmark_summary(weights)
+
+    def diagnostics(self) -> dict[str, int]:
+        return {"unassociated_measurements": self.unassociated}
+
+
+class _KnownScan:
+    def __init__(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray) -> None:
+        self.ps, self.ids, self.z = ps, ids, z
+        self.new_this_scan: set[int] = set()
+
+    def decide(self, k: int) -> Decision:
+        ps, landmark_id = self.ps, int(self.ids[k])
+        ps.ensure_capacity(landmark_id)
+        slots = np.full(ps.n, landmark_id, dtype=np.int64)
+        if landmark_id in self.new_this_scan:
+            status = LATE
+        elif ps.exists[0, landmark_id]:
+            status = UPDATE
+        else:
+            self.new_this_scan.add(landmark_id)
+            status = NEW
+        return Decision.of(slots, np.full(ps.n, status, dtype=np.int8))
+
+    def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        return slots
+
+    def close(self) -> None:
+        pass
+
+
+# --------------------------------------------------------------------------- maximum likelihood
+def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
+    """``mask`` (N, M) widened with False columns to ``capacity`` when the map has grown."""
+    if mask.shape[1] >= capacity:
+        return mask
+    return np.concatenate([mask, np.zeros((mask.shape[0], capacity - mask.shape[1]), dtype=bool)], axis=1)
+
+
+class MaximumLikelihoodAssociation:
+    """Per particle, the maximum-likelihood landmark among those not matched in this scan; ids are ignored.
+
+    Likelihoods and squared Mahalanobis distances use the linearised
+    innovation covariance S = Hs P Hs^T + Hm Sigma Hm^T + R (+ Hs D Hs^T, the
+    revisit drift D of :class:`RevisitDrift`, when it is on). They are
+    linearised whatever the plan: the search scores every candidate landmark of
+    every particle, where a point rule would cost 10-11 times as much. Among the
+    landmarks within ``gate_new``, the one with the largest likelihood
+    N(z; z_hat, S) is chosen; below ``gate_accept`` the measurement updates it,
+    between the gates it is discarded (and weighted by that likelihood, as
+    known association would weight it); with no landmark within ``gate_new`` the
+    measurement starts a new one, weighted like a measurement at the
+    new-landmark gate with covariance R. Each landmark is matched at most once
+    per scan. :class:`ExistenceCounters` remove landmarks that fail to appear.
+
+    Parameters
+    ----------
+    model : RangeBearingModel
+    measurement_noise_cov : ndarray, shape (2, 2)
+    gate_accept, gate_new : float
+        Chi-square gates (2 degrees of freedom: 9.21 is 99%, 18.4 is 99.99%).
+    existence : ExistenceCounters
+    drift : RevisitDrift or None
+        The revisit drift (None: off; the filter turns it off for FastSLAM
+        1.0, whose particles keep no pose covariance to form it from).
+    """
+
+    name = "ml"
+
+    def __init__(
+        self,
+        model: RangeBearingModel,
+        measurement_noise_cov: np.ndarray,
+        gate_accept: float,
+        gate_new: float,
+        existence: ExistenceCounters,
+        drift: RevisitDrift | None,
+    ) -> None:
+        self.model, self.measurement_noise_cov = model, measurement_noise_cov
+        self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
+        self.existence, self.drift = existence, drift
+        self.new_landmark_log_likelihood = float(
+            -0.5 * self.gate_new - math.log(2 * math.pi) - 0.5 * math.log(np.linalg.det(measurement_noise_cov))
+        )
+
+    def reset(self) -> None:
+        self.scan = 0
+        if self.drift is not None:
+            self.drift.reset()
+
+    def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _MLScan:
+        if len(z):  # scans are counted from 1; an empty one changes nothing
+            self.scan += 1
+        return _MLScan(self, ps, z, predicted_covs)
+
+    def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The most probable particle's map, each landmark averaged over the particles that agree with it."""
+        return ps.map_around(int(np.argmax(weights)), weights, self.gate_accept)
+
+    def diagnostics(self) -> dict[str, int]:
+        return {"unassociated_measurements": 0}
+
+    # the search, for one measurement against every particle's map
+    def associate(
+        self, ps: ParticleSet, z: np.ndarray, matched: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Slots (N,), status (N,), best log-likelihood (N,) and ``consistent`` (N,) for measurement ``z``.
+
+        ``consistent``: the chosen landmark is within ``gate_accept`` without
+        the revisit drift as well; only such a match restarts its drift.
+        """
+        n = ps.n
+        status = np.full(n, NEW, dtype=np.int8)
+        slots = np.zeros(n, dtype=np.int64)
+        cols = np.flatnonzero(ps.exists.any(axis=0))
+        if cols.size:
+            cols = self._candidate_columns(ps, z, cols)
+        if not cols.size:
+            return slots, status, np.zeros(n), np.ones(n, dtype=bool)
+        model = self.model
+        mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
+        poses = ps.poses[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):  # empty slots may sit on the pose
+            z_hat = model.predict(poses, mu)
+            hs, hm = model.jacobians(poses, mu)
+            s = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
+            s = s + hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2)  # zero for FastSLAM 1.0
+            s_plain = s
+            if self.drift is not None:
+                s = s + hs @ self.drift.drift(ps, cols, self.scan) @ np.swapaxes(hs, -1, -2)
+            innovation = wrapped_difference(z, z_hat, model.angle_dims)
+            d2, det = mahalanobis_2d(innovation, s)
+            log_likelihood = -0.5 * d2 - math.log(2 * math.pi) - 0.5 * np.log(det)
+        available = ps.exists[:, cols] & ~matched[:, cols] & (d2 <= self.gate_new) & np.isfinite(log_likelihood)
+        # the largest likelihood, not the smallest distance: a fresh landmark's wide
+        # covariance makes every nearby measurement look close to it, and its larger
+        # determinant is what keeps it from stealing an established landmark's measurements
+        log_likelihood = np.where(available, log_likelihood, -np.inf)
+        best = np.argmax(log_likelihood, axis=1)
+        rows = np.arange(n)
+        found = available[rows, best]
+        d2_best = np.where(found, d2[rows, best], np.inf)
+        slots = cols[best]
+        status[d2_best < self.gate_accept] = UPDATE
+        status[(d2_best >= self.gate_accept) & found] = DISCARD
+        best_log_likelihood = np.where(found, log_likelihood[rows, best], 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):  # rows without a candidate
+            d2_plain = mahalanobis_2d(innovation[rows, best], s_plain[rows, best])[0]
+        return slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept)
+
+    def _candidate_columns(self, ps: ParticleSet, z: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The landmark slots that some particle holds near the measurement's world position.
+
+        A landmark whose squared Mahalanobis distance is below ``gate_new`` lies
+        within sqrt(gate_new * trace(S)) of the measured point in the plane, with
+        S bounded by R mapped to the plane (sigma_r^2 + r^2 sigma_b^2), the
+        landmark's position covariance and the pose's (position, and heading
+        times r^2; plus the revisit drift when it is on); twice that radius is
+        searched, so the gate, not this window, decides. It keeps the
+        association cost independent of the map's size.
+        """
+        world = self.model.inverse(z, ps.poses)  # (N, 2)
+        mu = ps.landmark_means[:, cols]
+        d2 = np.sum((mu - world[:, None, :]) ** 2, axis=-1)
+        r_cov = self.measurement_noise_cov
+        spread = r_cov[0, 0] + z[0] ** 2 * r_cov[1, 1]
+        spread = spread + np.trace(ps.landmark_covs[:, cols], axis1=-2, axis2=-1)
+        pose_covs = ps.pose_covs
+        spread = spread + (np.trace(pose_covs[:, :2, :2], axis1=-2, axis2=-1) + z[0] ** 2 * pose_covs[:, 2, 2])[:, None]
+        if self.drift is not None:
+            spread = spread + self.drift.spread(ps, cols, z[0], self.scan)
+        near = ps.exists[:, cols] & (d2 < 4.0 * self.gate_new * spread)
+        return cols[near.any(axis=0)]
+
+
+class _MLScan:
+    """One scan under ML association: which landmarks are matched, ambiguous or matched thanks to the drift."""
+
+    def __init__(self, owner: MaximumLikelihoodAssociation, ps: ParticleSet, z: np.ndarray, predicted_covs: np.ndarray):
+        self.owner, self.ps, self.z, self.predicted_covs = owner, ps, z, predicted_covs
+        shape = (ps.n, ps.capacity)
+        self.matched = np.zeros(shape, dtype=bool)  # each landmark once per scan
+        self.ambiguous = np.zeros(shape, dtype=bool)  # a discard's best landmark
+        self.drifting = np.zeros(shape, dtype=bool)  # matched only thanks to the drift
+
+    def decide(self, k: int) -> Decision:
+        ps = self.ps
+        slots, status, best_log_likelihood, consistent = self.owner.associate(ps, self.z[k], self.matched)
+        self.matched = _fit_columns(self.matched, ps.capacity)
+        update = np.flatnonzero(status == UPDATE)
+        if update.size:
+            self.matched[update, slots[update]] = True
+            self.drifting = _fit_columns(self.drifting, ps.capacity)
+            self.drifting[update, slots[update]] = ~consistent[update]
+        new = np.flatnonzero(status == NEW)
+        discard = np.flatnonzero(status == DISCARD)
+        self.ambiguous = _fit_columns(self.ambiguous, ps.capacity)
+        self.ambiguous[discard, slots[discard]] = True
+        terms = np.concatenate([np.full(new.size, self.owner.new_landmark_log_likelihood), best_log_likelihood[discard]])
+        return Decision.of(slots, status, np.concatenate([new, discard]), terms)
+
+    def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        """Each particle's first free slot (the arrays grow by doubling), marked as matched."""
+        slots = self.ps.free_slots(rows)
+        self.matched = _fit_columns(self.matched, self.ps.capacity)
+        self.matched[rows, slots] = True
+        return slots
+
+    def close(self) -> None:
+        ps, owner = self.ps, self.owner
+        capacity = ps.capacity
+        owner.existence.update(
+            ps,
+            _fit_columns(self.matched, capacity),
+            _fit_columns(self.ambiguous, capacity),
+            _fit_columns(self.drifting, capacity),
+            owner.scan,
+        )
+        if owner.drift is not None:
+            owner.drift.record(ps, self.predicted_covs, owner.scan)
+
+
+ASSOCIATIONS = ("known", "ml")

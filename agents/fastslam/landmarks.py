@@ -1,0 +1,79 @@
+"""The landmark steps at the sampled pose: the update (seed Eqs. 10-12) and the initialisation (Eq. 13)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.fastslam.particles import ParticleSet
+from agents.fastslam.plan import SlotTransforms
+from agents.fastslam.proposal import joint_index
+from agents.gwi.gaussian import kalman_update
+from agents.models import RangeBearingModel
+
+__all__ = ["initialise_landmarks", "update_landmarks"]
+
+
+def _broadcast_like(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Poses (N, 3) shaped to broadcast against points (N, ..., d) of a rule."""
+    return poses.reshape(poses.shape[0], *([1] * (points.ndim - 2)), 3)
+
+
+def update_landmarks(
+    ps: ParticleSet,
+    transforms: SlotTransforms,
+    model: RangeBearingModel,
+    measurement_noise_cov: np.ndarray,
+    rows: np.ndarray,
+    slots: np.ndarray,
+    z: np.ndarray,
+) -> np.ndarray:
+    """Eqs. 10-12 with the pose known: the ``landmark_update`` rule over N(mu_ij, Sigma_ij), n = 2.
+
+    Returns log N(z; z_hat, P_zz) per particle of ``rows`` (FastSLAM 1.0's weight).
+    """
+    at, lm = joint_index(ps.n, rows, slots)
+    poses = ps.poses[at]
+
+    def h(mu: np.ndarray) -> np.ndarray:
+        return model.predict(_broadcast_like(poses, mu), mu)
+
+    def h_jacobian(mu: np.ndarray) -> np.ndarray:
+        return model.jacobians(poses, mu)[1]
+
+    mu, sigma = ps.landmark_means[lm], ps.landmark_covs[lm]
+    out = transforms.transform("landmark_update", h, mu, sigma, h_jacobian, model.angle_dims)
+    step = kalman_update(mu, sigma, out.cross, out, z, measurement_noise_cov, model.angle_dims)
+    ps.landmark_means[lm] = step.mean
+    ps.landmark_covs[lm] = step.cov
+    return step.log_likelihood
+
+
+def initialise_landmarks(
+    ps: ParticleSet,
+    transforms: SlotTransforms,
+    model: RangeBearingModel,
+    measurement_noise_cov: np.ndarray,
+    rows: np.ndarray,
+    slots: np.ndarray,
+    z: np.ndarray,
+) -> None:
+    """Eq. 13: the landmark Gaussian of slot ``slots`` from N(z, R) through h^-1 at each pose of ``rows``.
+
+    The ``landmark_init`` rule over N(z, R), n = 2. The new landmark's existence
+    counter starts at 0: the scan's own match makes it 1.
+    """
+    poses = ps.poses[rows]
+
+    def h_inv(zz: np.ndarray) -> np.ndarray:
+        return model.inverse(zz, _broadcast_like(poses, zz))
+
+    def h_inv_jacobian(zz: np.ndarray) -> np.ndarray:
+        return model.inverse_jacobian(zz, poses)
+
+    mean = np.broadcast_to(z, (len(rows), 2))
+    cov = np.broadcast_to(measurement_noise_cov, (len(rows), 2, 2))
+    out = transforms.transform("landmark_init", h_inv, mean, cov, h_inv_jacobian, ())
+    ps.landmark_means[rows, slots] = out.mean
+    ps.landmark_covs[rows, slots] = out.cov
+    ps.exists[rows, slots] = True
+    ps.existence[rows, slots] = 0

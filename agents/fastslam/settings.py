@@ -1,0 +1,255 @@
+"""The one construction route: :class:`FastSLAMSettings`, made from an env, an ``EnvConfig`` or a log.
+
+:func:`settings_for` reads what the world says (motion model, dt, Q, R, the
+number of landmarks, the sensor's reach, and for a dataset the settings
+:data:`DATASET_SETTINGS` recommends for it) and applies the caller's
+overrides, which are validated against the settings' own fields. Every way of
+building an estimator (``agents.make``, ``agents.for_log``, both commands,
+plug-in construction) goes through it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from agents.fastslam.association import ASSOCIATIONS
+from agents.fastslam.resampling import RESAMPLERS
+from agents.models import MotionModel, RangeBearingModel, motion_model_for
+
+__all__ = ["DATASET_SETTINGS", "FastSLAMSettings", "settings_for"]
+
+Matrix = tuple[tuple[float, ...], ...]
+
+#: Estimator settings recommended per dataset (``EpisodeLog.metadata["source"]``). Victoria
+#: Park: a wide new-landmark gate, because trees stand close together and a wrongly started
+#: landmark costs more than a discarded detection.
+DATASET_SETTINGS: Mapping[str, Mapping[str, Any]] = {"victoria_park": {"gate_new": 40.0}}
+
+
+def _matrix(value: Any, name: str) -> Matrix:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+        raise ValueError(f"{name} must be a square matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T):
+        raise ValueError(f"{name} must be finite and symmetric")
+    if np.linalg.eigvalsh(arr).min() < -1e-12 * max(1.0, np.abs(arr).max()):
+        raise ValueError(f"{name} must be positive semi-definite")
+    return tuple(tuple(float(x) for x in row) for row in arr)
+
+
+def _boolean(value: Any, name: str) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise TypeError(f"{name} must be True or False, got {value!r}")
+
+
+def _number(value: Any, name: str) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class FastSLAMSettings:
+    """Everything a FastSLAM estimator is configured with, apart from its plan and seed.
+
+    Attributes
+    ----------
+    motion_model : MotionModel
+        f(pose, control, dt) with Jacobians.
+    control_noise_cov : tuple of tuples, shape (c, c)
+        Q, the odometry noise covariance over one step of ``dt``.
+    measurement_noise_cov : tuple of tuples, shape (2, 2)
+        R, the (range [m], bearing [rad]) noise covariance; positive definite.
+    dt : float
+        Nominal control period [s] (an observation's ``dt`` overrides it).
+    n_particles : int
+        N.
+    measurement_model : RangeBearingModel
+    resampler : {"systematic", "stratified"}
+    resample_threshold : float
+        Resample when N_eff < resample_threshold * N (0.75; UFastSLAM uses 0.5).
+    exact_weight : bool
+        FastSLAM 2.0's reference-code weight (likelihood x prior / proposal at
+        the sample) instead of Eq. 9; proposal presets, known association.
+    landmark_capacity : int
+        Initial landmark slots per particle (grows by doubling).
+    association : {"known", "ml"}
+        Known ids, or per-particle maximum likelihood (ids ignored).
+    gate_accept, gate_new : float
+        ML gates on the squared Mahalanobis distance (chi-square, 2 degrees of
+        freedom: 9.21 is 99%, 18.4 is 99.99%): below ``gate_accept`` an update,
+        above ``gate_new`` a new landmark, between them a discard.
+    revisit_drift : bool
+        ML association with a proposal: widen the gates by the dead-reckoning
+        drift since a landmark's last match (:class:`agents.fastslam.drift.RevisitDrift`).
+    max_revisit_drift : float
+        Cap on that drift's position standard deviation [m] (np.inf lifts it).
+    sensor_range, field_of_view : float
+        Sensor reach [m] and field of view [rad] for the existence counters.
+    """
+
+    motion_model: MotionModel
+    control_noise_cov: Matrix
+    measurement_noise_cov: Matrix
+    dt: float
+    n_particles: int = 100
+    measurement_model: RangeBearingModel = RangeBearingModel()
+    resampler: str = "systematic"
+    resample_threshold: float = 0.75
+    exact_weight: bool = False
+    landmark_capacity: int = 64
+    association: str = "known"
+    gate_accept: float = 9.21
+    gate_new: float = 18.4
+    revisit_drift: bool = True
+    max_revisit_drift: float = 2.0
+    sensor_range: float = math.inf
+    field_of_view: float = 2 * math.pi
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        for name in ("n_particles", "landmark_capacity"):
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise TypeError(f"{name} must be an int, got {value!r}")
+            if value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
+            put(name, int(value))
+        if not callable(getattr(self.motion_model, "step", None)) or not hasattr(self.motion_model, "control_dim"):
+            raise TypeError(f"motion_model must be a MotionModel (step, jacobians, control_dim), got {self.motion_model!r}")
+        put("control_noise_cov", _matrix(self.control_noise_cov, "control_noise_cov"))
+        if len(self.control_noise_cov) != self.motion_model.control_dim:
+            raise ValueError(
+                f"control_noise_cov must have shape ({self.motion_model.control_dim}, {self.motion_model.control_dim}) "
+                f"for {type(self.motion_model).__name__}, got {np.shape(self.control_noise_cov)}"
+            )
+        put("measurement_noise_cov", _matrix(self.measurement_noise_cov, "measurement_noise_cov"))
+        if len(self.measurement_noise_cov) != 2:
+            raise ValueError(f"measurement_noise_cov must have shape (2, 2), got {np.shape(self.measurement_noise_cov)}")
+        if np.linalg.eigvalsh(np.asarray(self.measurement_noise_cov)).min() <= 0:
+            raise ValueError("measurement_noise_cov must be positive definite (every sigma > 0)")
+        for name in ("dt", "resample_threshold", "gate_accept", "gate_new", "max_revisit_drift", "sensor_range", "field_of_view"):
+            put(name, _number(getattr(self, name), name))
+        for name in ("exact_weight", "revisit_drift"):
+            put(name, _boolean(getattr(self, name), name))
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be a positive duration [s], got {self.dt!r}")
+        if self.resampler not in RESAMPLERS:
+            raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {self.resampler!r}")
+        if not 0.0 <= self.resample_threshold <= 1.0:
+            raise ValueError(f"resample_threshold must be in [0, 1] (a fraction of N), got {self.resample_threshold!r}")
+        if self.association not in ASSOCIATIONS:
+            raise ValueError(f"association must be one of {list(ASSOCIATIONS)}, got {self.association!r}")
+        if self.exact_weight and self.association != "known":
+            raise ValueError("exact_weight is implemented for association='known' only")
+        if not 0 < self.gate_accept <= self.gate_new:
+            raise ValueError(
+                f"gates must satisfy 0 < gate_accept <= gate_new, got {self.gate_accept!r}, {self.gate_new!r}"
+            )
+        if not self.max_revisit_drift > 0:  # also rejects NaN; np.inf lifts the cap
+            raise ValueError(f"max_revisit_drift must be a positive distance [m], got {self.max_revisit_drift!r}")
+        if not self.sensor_range > 0 or not self.field_of_view > 0:
+            raise ValueError(
+                f"sensor_range and field_of_view must be > 0, got {self.sensor_range!r}, {self.field_of_view!r}"
+            )
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """The names an override may use."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    def replace(self, **overrides: Any) -> FastSLAMSettings:
+        """A copy with ``overrides``; an unknown name is a ``ValueError`` that lists the valid ones."""
+        unknown = sorted(set(overrides) - set(self.field_names()))
+        if unknown:
+            raise ValueError(f"unknown setting(s) {unknown}; valid settings are {sorted(self.field_names())}")
+        return dataclasses.replace(self, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able record (models as their class name and parameters)."""
+        out: dict[str, Any] = {}
+        for name in self.field_names():
+            value = getattr(self, name)
+            if dataclasses.is_dataclass(value):
+                value = {"model": type(value).__name__, **dataclasses.asdict(value)}
+                value.pop("control_dim", None)
+                value = {k: list(v) if isinstance(v, tuple) else v for k, v in value.items()}
+            elif isinstance(value, tuple):
+                value = [list(row) for row in value]
+            out[name] = value
+        return out
+
+
+def _world(source: Any) -> tuple[Any, dict, int | None]:
+    """(EnvConfig, log metadata, number of landmarks) of an env, an EnvConfig or an EpisodeLog."""
+    if hasattr(source, "unwrapped") and hasattr(source.unwrapped, "config"):  # a gymnasium env
+        env = source.unwrapped
+        return env.config, {}, int(env.scenario.n_landmarks)
+    if hasattr(source, "true_landmarks") and hasattr(source, "config"):  # an EpisodeLog
+        return source.config, dict(source.metadata), int(len(source.true_landmarks))
+    if hasattr(source, "control_noise_cov") and hasattr(source, "measurement_noise_cov"):  # an EnvConfig
+        return source, {}, None
+    raise TypeError(
+        f"source must be a slam_env env, a slam_env.EnvConfig or a slam_env.EpisodeLog, got {type(source).__name__}"
+    )
+
+
+def settings_for(source: Any = None, *, n_landmarks: int | None = None, **overrides: Any) -> FastSLAMSettings:
+    """The settings of an estimator for ``source``, with ``overrides``.
+
+    Parameters
+    ----------
+    source : gymnasium env, slam_env.EnvConfig, slam_env.EpisodeLog or None
+        What the world says: the motion model (the log's
+        ``metadata["motion_model"]``, a bicycle with the config's wheelbase
+        otherwise), ``dt``, Q, R, the sensor's range and field of view, the
+        landmark capacity (the number of landmarks), and for a log of a
+        dataset the settings of :data:`DATASET_SETTINGS`. None: the overrides
+        must give ``motion_model``, ``control_noise_cov``,
+        ``measurement_noise_cov`` and ``dt``.
+    n_landmarks : int, optional
+        The landmark capacity to start with when ``source`` does not say
+        (an ``EnvConfig``).
+    **overrides
+        Any field of :class:`FastSLAMSettings`; they win over the source.
+
+    Raises
+    ------
+    ValueError
+        For an unknown setting (the message lists the valid ones), a missing
+        model without a source, or an invalid value; ``TypeError`` for a value
+        of the wrong type or an unknown source.
+    """
+    unknown = sorted(set(overrides) - set(FastSLAMSettings.field_names()))
+    if unknown:
+        raise ValueError(f"unknown setting(s) {unknown}; valid settings are {sorted(FastSLAMSettings.field_names())}")
+    values: dict[str, Any] = {}
+    if source is not None:
+        config, metadata, landmarks = _world(source)
+        landmarks = landmarks if landmarks is not None else n_landmarks
+        values = {
+            "motion_model": motion_model_for(metadata, config.wheelbase),
+            "control_noise_cov": config.control_noise_cov,
+            "measurement_noise_cov": config.measurement_noise_cov,
+            "dt": config.dt,
+            "sensor_range": config.max_range,
+            "field_of_view": config.field_of_view,
+        }
+        if landmarks is not None:
+            values["landmark_capacity"] = max(int(landmarks), 1)
+        values.update(DATASET_SETTINGS.get(metadata.get("source", ""), {}))
+    elif n_landmarks is not None:
+        values["landmark_capacity"] = max(int(n_landmarks), 1)
+    values.update(overrides)
+    missing = [k for k in ("motion_model", "control_noise_cov", "measurement_noise_cov", "dt") if k not in values]
+    if missing:
+        raise ValueError(f"without a source (env, EnvConfig or EpisodeLog) the settings need {missing}")
+    return FastSLAMSettings(**values)

@@ -1,0 +1,197 @@
+"""Seeded outputs that a change which must not move results has to keep, to the last bit.
+
+Record them before a restructuring or a new backend, and compare after::
+
+    python benchmarks/seeded_outputs.py record  /tmp/before.json
+    python benchmarks/seeded_outputs.py compare /tmp/before.json [--tolerance 0]
+
+Each case replays one estimator over one seeded log and keeps its exact
+numbers: the time-averaged and final errors, NEES, resampling count, the final
+pose and map estimate and a digest of the whole position error series. The
+cases cover every preset with known association on simulated logs, every preset
+with ML association on a log with hidden ids and clutter, the options that change
+the weight or the rule (``exact_weight``, ``ut="kim2008"``, ``revisit_drift``),
+and the two real datasets (the first part of each log, built through
+``agents.for_log`` so the log's recommended settings are applied). ``compare``
+exits 1 and names every case that moved.
+
+The script uses only the public API (``slam_env.simulate``, the dataset
+loaders, ``agents.for_log``, ``agents.replay``), so the same file runs on the
+code before and after a change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import agents
+import slam_env
+
+#: The shared datasets (``SLAM_DATA`` overrides the folder beside the checkout).
+DATA = Path(os.environ.get("SLAM_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+PRESETS = ("fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid")
+
+
+def head(log: slam_env.EpisodeLog, n_steps: int) -> slam_env.EpisodeLog:
+    """The first ``n_steps`` steps of ``log`` with the scans they hold."""
+    n_steps = min(n_steps, log.n_steps)
+    n_scans = int(np.searchsorted(log.scan_steps, n_steps))
+    z = int(log.scan_offsets[n_scans])
+    return dataclasses.replace(
+        log,
+        times=log.times[:n_steps],
+        true_poses=log.true_poses[:n_steps],
+        odometry=log.odometry[:n_steps],
+        controls=log.controls[:n_steps],
+        scan_steps=log.scan_steps[:n_scans],
+        scan_offsets=log.scan_offsets[: n_scans + 1],
+        scan_ids=log.scan_ids[:z],
+        scan_ranges=log.scan_ranges[:z],
+        scan_bearings=log.scan_bearings[:z],
+        scan_true_ids=log.scan_true_ids[:z],
+    )
+
+
+def digest(array: np.ndarray) -> str:
+    """SHA-256 (16 hex digits) of an array's float64 bytes."""
+    return hashlib.sha256(np.ascontiguousarray(array, dtype=np.float64).tobytes()).hexdigest()[:16]
+
+
+def outputs(estimator: Any, log: slam_env.EpisodeLog) -> dict[str, Any]:
+    """The exact numbers of one replay."""
+    result = agents.replay(estimator, log)
+    est = estimator.estimate()
+    return {
+        "position_error_mean": result.position_error_mean,
+        "position_error_final": result.final_position_error,
+        "landmark_error_mean": result.landmark_error_mean,
+        "landmark_error_final": result.final_landmark_error,
+        "nees_mean": result.nees_mean,
+        "map_ospa": result.map_ospa,
+        "landmark_count": result.landmark_count,
+        "resample_count": result.diagnostics.get("resample_count"),
+        "repairs": result.diagnostics.get("repairs"),
+        "pose_mean": est.pose_mean.tolist(),
+        "map_sum": float(np.sum(est.landmark_means)),
+        "position_error_digest": digest(result.position_error),
+        "path_digest": digest(result.path),
+    }
+
+
+def cases() -> dict[str, Any]:
+    """name -> a function returning that case's outputs."""
+    out: dict[str, Any] = {}
+    logs = {
+        "low0": lambda: slam_env.simulate("paper41", "low", seed=0),
+        "high1": lambda: slam_env.simulate("paper41", "high", seed=1),
+        "hidden2": lambda: slam_env.simulate(
+            "paper41", "high", seed=2, hide_ids=True, sensor={"clutter_rate": 1.0, "detection_probability": 0.9}
+        ),
+    }
+    cache: dict[str, slam_env.EpisodeLog] = {}
+
+    def log_of(key: str) -> slam_env.EpisodeLog:
+        if key not in cache:
+            cache[key] = logs[key]()
+        return cache[key]
+
+    def case(log_key: str, name: str, **options: Any):
+        return lambda: outputs(agents.for_log(name, log_of(log_key), n_particles=50, seed=7, **options), log_of(log_key))
+
+    for name in PRESETS:
+        out[f"sim low0 {name} known"] = case("low0", name)
+        out[f"sim high1 {name} known"] = case("high1", name)
+        out[f"sim hidden2 {name} ml"] = case("hidden2", name, association="ml")
+    out["sim low0 fastslam2 exact_weight"] = case("low0", "fastslam2", exact_weight=True)
+    out["sim high1 ufastslam kim2008"] = case("high1", "ufastslam", ut="kim2008")
+    out["sim hidden2 hybrid ml no-revisit-drift"] = case("hidden2", "hybrid", association="ml", revisit_drift=False)
+    utias = DATA / "utias_mrclam" / "MRCLAM_Dataset6"
+    if utias.is_dir():
+        from slam_env.datasets import load_utias
+
+        def utias_case(name: str, association: str):
+            def run() -> dict[str, Any]:
+                log = head(load_utias(utias, 1), 12_000)
+                return outputs(agents.for_log(name, log, n_particles=50, seed=3, association=association), log)
+
+            return run
+
+        for name in ("fastslam2", "hybrid"):
+            for association in ("known", "ml"):
+                out[f"utias robot1 {name} {association}"] = utias_case(name, association)
+    victoria = DATA / "victoria_park"
+    if victoria.is_dir():
+        from slam_env.datasets import load_victoria
+
+        def victoria_case() -> dict[str, Any]:
+            log = head(load_victoria(victoria), 8_000)
+            return outputs(agents.for_log("hybrid", log, n_particles=30, seed=5, association="ml"), log)
+
+        out["victoria head hybrid ml"] = victoria_case
+    return out
+
+
+def record(path: Path) -> None:
+    results = {}
+    for name, run in cases().items():
+        results[name] = run()
+        print(f"{name}: {results[name]['position_error_mean']!r}", file=sys.stderr)
+    path.write_text(json.dumps(results, indent=1) + "\n")
+
+
+def _differences(before: Any, after: Any, tolerance: float, key: str = "") -> list[str]:
+    if isinstance(before, dict) and isinstance(after, dict):
+        found = []
+        for k in sorted(set(before) | set(after)):
+            if k not in before or k not in after:
+                found.append(f"{key}.{k}: only in {'before' if k in before else 'after'}")
+            else:
+                found += _differences(before[k], after[k], tolerance, f"{key}.{k}")
+        return found
+    if isinstance(before, list) and isinstance(after, list) and len(before) == len(after):
+        return [d for i, (b, a) in enumerate(zip(before, after, strict=True)) for d in _differences(b, a, tolerance, f"{key}[{i}]")]
+    if isinstance(before, float) and isinstance(after, float):
+        if np.isnan(before) and np.isnan(after):
+            return []
+        if abs(before - after) <= tolerance * max(1.0, abs(before)):
+            return []
+    elif before == after:
+        return []
+    return [f"{key}: {before!r} -> {after!r}"]
+
+
+def compare(path: Path, tolerance: float) -> int:
+    before = json.loads(path.read_text())
+    moved = 0
+    for name, run in cases().items():
+        if name not in before:
+            print(f"{name}: not recorded before", file=sys.stderr)
+            continue
+        diffs = _differences(before[name], json.loads(json.dumps(run())), tolerance)
+        if any("digest" in d for d in diffs) and tolerance > 0:
+            diffs = [d for d in diffs if "digest" not in d]  # digests are bitwise; the tolerance is for values
+        moved += bool(diffs)
+        print(f"{name}: {'MOVED ' + '; '.join(diffs) if diffs else 'unchanged'}")
+    print(f"{moved} case(s) moved")
+    return 1 if moved else 0
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("action", choices=["record", "compare"])
+    parser.add_argument("file", type=Path)
+    parser.add_argument("--tolerance", type=float, default=0.0, help="relative tolerance for floats (0: exact)")
+    args = parser.parse_args()
+    if args.action == "record":
+        record(args.file)
+    else:
+        sys.exit(compare(args.file, args.tolerance))
