@@ -2,6 +2,6 @@
 
 import sys
 
-from agents.compare.cli import main
+from agents.experiment.compare_cli import main
 
 sys.exit(main())

@@ -8,7 +8,15 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ASSOCIATION_MODES", "Estimator", "ReportsDiagnostics", "SLAMEstimate", "check_observation"]
+__all__ = [
+    "ASSOCIATION_MODES",
+    "ESTIMATOR_MEMBERS",
+    "Estimator",
+    "ReportsDiagnostics",
+    "SLAMEstimate",
+    "check_observation",
+    "missing_members",
+]
 
 #: How an estimator's map is scored: "known" by landmark id, "ml" as a point set (ids mean nothing).
 ASSOCIATION_MODES = ("known", "ml")
@@ -88,6 +96,15 @@ class Estimator(Protocol):
     def path(self) -> np.ndarray:
         """Pose estimates after each observe/predict call, shape (T, 3)."""
         ...
+
+
+#: The members :class:`Estimator` asks for (Python 3.11 has no public list of a protocol's members).
+ESTIMATOR_MEMBERS = ("association_mode", "reset", "observe", "predict", "update", "estimate", "path")
+
+
+def missing_members(obj: Any) -> list[str]:
+    """The :class:`Estimator` members ``obj`` lacks (a property that raises counts as missing)."""
+    return [name for name in ESTIMATOR_MEMBERS if not hasattr(obj, name)]
 
 
 @runtime_checkable

@@ -15,7 +15,7 @@ import time
 
 from _results import save_result
 
-from agents.compare.cli import main as slam_compare
+from agents.experiment.compare_cli import main as slam_compare
 
 
 def main(runs: int = 10, jobs: int = 2) -> dict:

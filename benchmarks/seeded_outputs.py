@@ -105,7 +105,9 @@ def cases() -> dict[str, Any]:
         return cache[key]
 
     def case(log_key: str, name: str, **options: Any):
-        return lambda: outputs(agents.for_log(name, log_of(log_key), n_particles=50, seed=7, **options), log_of(log_key))
+        return lambda: outputs(
+            agents.for_log(name, log_of(log_key), n_particles=50, seed=7, **options), log_of(log_key)
+        )
 
     for name in PRESETS:
         out[f"sim low0 {name} known"] = case("low0", name)
@@ -158,7 +160,11 @@ def _differences(before: Any, after: Any, tolerance: float, key: str = "") -> li
                 found += _differences(before[k], after[k], tolerance, f"{key}.{k}")
         return found
     if isinstance(before, list) and isinstance(after, list) and len(before) == len(after):
-        return [d for i, (b, a) in enumerate(zip(before, after, strict=True)) for d in _differences(b, a, tolerance, f"{key}[{i}]")]
+        return [
+            d
+            for i, (b, a) in enumerate(zip(before, after, strict=True))
+            for d in _differences(b, a, tolerance, f"{key}[{i}]")
+        ]
     if isinstance(before, float) and isinstance(after, float):
         if np.isnan(before) and np.isnan(after):
             return []

@@ -68,7 +68,9 @@ class Decision:
     def of(cls, slots: np.ndarray, status: np.ndarray, weight_rows=None, weight_terms=None) -> Decision:
         rows = {wanted: np.flatnonzero(status == wanted) for wanted in (UPDATE, NEW, LATE)}
         empty = np.zeros(0, dtype=np.int64)
-        return cls(slots, rows, empty if weight_rows is None else weight_rows, empty if weight_terms is None else weight_terms)
+        return cls(
+            slots, rows, empty if weight_rows is None else weight_rows, empty if weight_terms is None else weight_terms
+        )
 
 
 class ScanAssociation(Protocol):
@@ -98,7 +100,9 @@ class Association(Protocol):
         """A new episode."""
         ...
 
-    def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> ScanAssociation:
+    def begin_scan(
+        self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray
+    ) -> ScanAssociation:
         """Open a scan of measurements ``z`` (K, 2) with ids (K,) (-1: unknown)."""
         ...
 
@@ -332,7 +336,9 @@ class _MLScan:
         discard = np.flatnonzero(status == DISCARD)
         self.ambiguous = _fit_columns(self.ambiguous, ps.capacity)
         self.ambiguous[discard, slots[discard]] = True
-        terms = np.concatenate([np.full(new.size, self.owner.new_landmark_log_likelihood), best_log_likelihood[discard]])
+        terms = np.concatenate(
+            [np.full(new.size, self.owner.new_landmark_log_likelihood), best_log_likelihood[discard]]
+        )
         return Decision.of(slots, status, np.concatenate([new, discard]), terms)
 
     def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:

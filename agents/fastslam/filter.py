@@ -69,7 +69,9 @@ class FastSLAM:
         if not isinstance(plan, Plan):
             raise TypeError(f"plan must be an agents.Plan, got {type(plan).__name__}")
         if not isinstance(settings, FastSLAMSettings):
-            raise TypeError(f"settings must be FastSLAMSettings (see agents.settings_for), got {type(settings).__name__}")
+            raise TypeError(
+                f"settings must be FastSLAMSettings (see agents.settings_for), got {type(settings).__name__}"
+            )
         if settings.exact_weight and plan.samples_motion:
             raise ValueError("exact_weight needs a proposal (it is FastSLAM 2.0's weight)")
         self.plan, self.settings, self.name, self._seed = plan, settings, name, seed
@@ -105,7 +107,12 @@ class FastSLAM:
             drift = RevisitDrift(settings.max_revisit_drift)
         existence = ExistenceCounters(self.measurement_model, settings.sensor_range, settings.field_of_view)
         return MaximumLikelihoodAssociation(
-            self.measurement_model, self.measurement_noise_cov, settings.gate_accept, settings.gate_new, existence, drift
+            self.measurement_model,
+            self.measurement_noise_cov,
+            settings.gate_accept,
+            settings.gate_new,
+            existence,
+            drift,
         )
 
     @property

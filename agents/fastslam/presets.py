@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from typing import Any
-
-import inspect
 
 from agents.fastslam.filter import FastSLAM
 from agents.fastslam.plan import Plan
@@ -89,12 +88,21 @@ PRESETS: dict[str, Callable[..., Plan]] = {
 def plan_options(name: str) -> frozenset[str]:
     """The options preset ``name``'s plan factory takes (``ut`` for ufastslam), read from its signature."""
     params = inspect.signature(PRESETS[name]).parameters.values()
-    return frozenset(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY or (
-        p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD))
+    return frozenset(
+        p.name
+        for p in params
+        if p.kind is inspect.Parameter.KEYWORD_ONLY or (p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    )
 
 
-def build(preset: str | Plan, settings: FastSLAMSettings, *, seed: int | None = None, name: str | None = None,
-          **plan_kwargs: Any) -> FastSLAM:
+def build(
+    preset: str | Plan,
+    settings: FastSLAMSettings,
+    *,
+    seed: int | None = None,
+    name: str | None = None,
+    **plan_kwargs: Any,
+) -> FastSLAM:
     """The estimator of ``preset`` (a name of :data:`PRESETS` or a :class:`Plan`) with ``settings``.
 
     ``plan_kwargs`` go to the preset's plan factory (``ut`` for ufastslam); an
@@ -160,8 +168,9 @@ def make(
     if unknown:
         valid = sorted(set(FastSLAMSettings.field_names()) - {"n_particles"} | plan_keys)
         raise ValueError(f"unknown option(s) {unknown} for {preset!r}; valid options are {valid}")
-    settings = settings_for(source if source is not None else env, n_landmarks=n_landmarks, n_particles=n_particles,
-                            **options)
+    settings = settings_for(
+        source if source is not None else env, n_landmarks=n_landmarks, n_particles=n_particles, **options
+    )
     return build(preset, settings, seed=seed, **plan_kwargs)
 
 

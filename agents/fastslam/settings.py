@@ -99,7 +99,7 @@ class FastSLAMSettings:
     measurement_noise_cov: Matrix
     dt: float
     n_particles: int = 100
-    measurement_model: RangeBearingModel = RangeBearingModel()
+    measurement_model: RangeBearingModel = dataclasses.field(default_factory=RangeBearingModel)
     resampler: str = "systematic"
     resample_threshold: float = 0.75
     exact_weight: bool = False
@@ -124,7 +124,9 @@ class FastSLAMSettings:
                 raise ValueError(f"{name} must be >= 1, got {value}")
             put(name, int(value))
         if not callable(getattr(self.motion_model, "step", None)) or not hasattr(self.motion_model, "control_dim"):
-            raise TypeError(f"motion_model must be a MotionModel (step, jacobians, control_dim), got {self.motion_model!r}")
+            raise TypeError(
+                f"motion_model must be a MotionModel (step, jacobians, control_dim), got {self.motion_model!r}"
+            )
         put("control_noise_cov", _matrix(self.control_noise_cov, "control_noise_cov"))
         if len(self.control_noise_cov) != self.motion_model.control_dim:
             raise ValueError(
@@ -133,10 +135,20 @@ class FastSLAMSettings:
             )
         put("measurement_noise_cov", _matrix(self.measurement_noise_cov, "measurement_noise_cov"))
         if len(self.measurement_noise_cov) != 2:
-            raise ValueError(f"measurement_noise_cov must have shape (2, 2), got {np.shape(self.measurement_noise_cov)}")
+            raise ValueError(
+                f"measurement_noise_cov must have shape (2, 2), got {np.shape(self.measurement_noise_cov)}"
+            )
         if np.linalg.eigvalsh(np.asarray(self.measurement_noise_cov)).min() <= 0:
             raise ValueError("measurement_noise_cov must be positive definite (every sigma > 0)")
-        for name in ("dt", "resample_threshold", "gate_accept", "gate_new", "max_revisit_drift", "sensor_range", "field_of_view"):
+        for name in (
+            "dt",
+            "resample_threshold",
+            "gate_accept",
+            "gate_new",
+            "max_revisit_drift",
+            "sensor_range",
+            "field_of_view",
+        ):
             put(name, _number(getattr(self, name), name))
         for name in ("exact_weight", "revisit_drift"):
             put(name, _boolean(getattr(self, name), name))
@@ -194,7 +206,7 @@ def _world(source: Any) -> tuple[Any, dict, int | None]:
         env = source.unwrapped
         return env.config, {}, int(env.scenario.n_landmarks)
     if hasattr(source, "true_landmarks") and hasattr(source, "config"):  # an EpisodeLog
-        return source.config, dict(source.metadata), int(len(source.true_landmarks))
+        return source.config, dict(source.metadata), len(source.true_landmarks)
     if hasattr(source, "control_noise_cov") and hasattr(source, "measurement_noise_cov"):  # an EnvConfig
         return source, {}, None
     raise TypeError(

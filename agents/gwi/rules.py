@@ -21,8 +21,8 @@ from typing import Protocol
 
 import numpy as np
 
-from agents.gwi.sqrt import SqrtPolicy, SqrtReport, psd_sqrt
 from agents.gwi.angles import wrap_angle
+from agents.gwi.sqrt import SqrtPolicy, SqrtReport, psd_sqrt
 
 __all__ = [
     "CubatureRule",

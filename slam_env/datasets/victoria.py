@@ -147,6 +147,7 @@ def load_victoria(
         name="victoria_park",
         metadata={
             "source": "victoria_park",
+            "truth_frame": "other",  # GPS: scored after a rigid alignment only
             "motion_model": "truck",
             "truck": params,
             "time_offset_ms": t0_ms,

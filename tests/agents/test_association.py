@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import agents
+from agents.fastslam.drift import RevisitDrift
 from agents.models import BicycleModel, RangeBearingModel
 
 LANDMARKS = np.array([[10.0, 6.0], [14.0, -7.0], [22.0, 3.0], [30.0, -5.0], [35.0, 8.0]])
@@ -124,51 +125,53 @@ def test_a_discarded_measurement_does_not_remove_a_tentative_landmark():
     assert np.all(ps.existence[:, 0] == 1)  # neither credited nor charged
 
 
-def _drive_blind(est, positions, increment):
+def _drive_blind(drift, ps, positions, increment):
     """Record one scan's drift increment (a predicted pose covariance) at each position, seeing nothing."""
-    ps = est.particles
-    for p in positions:
-        est._scan_count += 1
+    for scan, p in enumerate(positions, start=1):
         ps.poses[:, :2] = p
-        est._predicted_covs = np.broadcast_to(increment, (ps.n, 3, 3))
-        est._record_drift(ps)
+        drift.record(ps, np.broadcast_to(increment, (ps.n, 3, 3)), scan)
 
 
 def test_revisit_drift_is_the_linearised_dead_reckoning_drift(rng):
     est = make_ml(n=3, max_revisit_drift=np.inf)
     ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    drift = RevisitDrift(np.inf)
     positions = rng.uniform(-5, 5, size=(12, 2))
     increment = np.diag([0.02, 0.03, 0.004])
-    _drive_blind(est, positions, increment)
+    _drive_blind(drift, ps, positions, increment)
     ps.last_seen[:, 0] = 4  # last matched in scan 4
-    est._scan_count += 1  # the current scan (13): its own increment is the pose covariance, not drift
+    now = 13  # the current scan: its own increment is the pose covariance, not drift
     ps.poses[:, :2] = [1.0, 2.0]
-    drift = est._revisit_drift(ps, np.array([0]))[0, 0]
+    found = drift.drift(ps, np.array([0]), now)[0, 0]
     expected = np.zeros((3, 3))
     for p_i in positions[4:]:  # the scans after the last match: 5..12
         d = np.array([1.0, 2.0]) - p_i
         f = np.array([[1.0, 0.0, -d[1]], [0.0, 1.0, d[0]], [0.0, 0.0, 1.0]])  # a heading error moves what follows
         expected += f @ increment @ f.T
-    assert np.allclose(drift, expected)
-    spread = est._drift_spread(ps, np.array([0]), 7.0)[0, 0]  # the candidate window's cheap form
+    assert np.allclose(found, expected)
+    spread = drift.spread(ps, np.array([0]), 7.0, now)[0, 0]  # the candidate window's cheap form
     assert np.isclose(spread, np.trace(expected[:2, :2]) + 49.0 * expected[2, 2])
     ps.last_seen[:, 0] = 12  # matched in the previous scan: no drift
-    assert np.allclose(est._revisit_drift(ps, np.array([0])), 0.0)
+    assert np.allclose(drift.drift(ps, np.array([0]), now), 0.0)
     ps.last_seen[:, 0] = 4
-    est.max_revisit_drift = 0.5  # capped: scaled down to a position standard deviation of 0.5 m
-    capped = est._revisit_drift(ps, np.array([0]))[0, 0]
+    drift.max_drift = 0.5  # capped: scaled down to a position standard deviation of 0.5 m
+    capped = drift.drift(ps, np.array([0]), now)[0, 0]
     assert np.isclose(np.trace(capped[:2, :2]), 0.25)
     assert np.allclose(capped, expected * 0.25 / np.trace(expected[:2, :2]))
-    assert np.isclose(est._drift_spread(ps, np.array([0]), 7.0)[0, 0], 0.25 + 49.0 * capped[2, 2])
+    assert np.isclose(drift.spread(ps, np.array([0]), 7.0, now)[0, 0], 0.25 + 49.0 * capped[2, 2])
     # a trace at or a rounding error below zero is left alone, not scaled (a ratio would flip its sign)
-    assert np.array_equal(est._drift_cap(np.array([-1e-18, 0.0, 0.1, 1.0])), [1.0, 1.0, 1.0, 0.25])
+    assert np.array_equal(drift.cap(np.array([-1e-18, 0.0, 0.1, 1.0])), [1.0, 1.0, 1.0, 0.25])
 
 
 @pytest.mark.parametrize(("revisit_drift", "landmarks"), [(False, 2), (True, 1)])
 def test_revisit_drift_reassociates_a_landmark_seen_long_ago(revisit_drift, landmarks):
     est = make_ml(n=5, revisit_drift=revisit_drift)
     ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
-    _drive_blind(est, np.zeros((99, 2)), np.diag([0.01, 0.01, 1e-6]))
+    association = est.association  # scans pass without a measurement: the drift grows, nothing is matched
+    for _ in range(99):
+        association.scan += 1
+        if association.drift is not None:
+            association.drift.record(ps, np.broadcast_to(np.diag([0.01, 0.01, 1e-6]), (ps.n, 3, 3)), association.scan)
     ps.last_seen[:, 0] = 1
     # the pose has drifted 0.7 m since: d2 = 0.7^2 / 0.02 = 24.5 without the drift (beyond gate_new),
     # about 0.5 with the 99 scans' 0.99 m^2 of it

@@ -11,9 +11,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from agents.compare import ExperimentConfig, load_records, run_experiment
-from agents.compare.cli import main
-from agents.compare.report import summarise
+from agents.experiment import ExperimentSpec, SimulatedLogs, load_records, run_experiment
+from agents.experiment.compare_cli import main
+from agents.experiment.report import summarise
 from tests.slam_env.test_datasets import utias_excerpt  # noqa: F401  (a fixture)
 
 AGENT_KEYS = {
@@ -104,13 +104,14 @@ def without_wall_time(summary):
 
 
 def test_resume_finishes_only_the_missing_runs(tmp_path, tiny_scenario):
-    config = ExperimentConfig(
-        scenario=tiny_scenario, noise=("low",), runs=3, particles=10, agents=("fastslam2", "hybrid")
+    config = ExperimentSpec(
+        logs=SimulatedLogs(scenario=tiny_scenario, noise=("low",), runs=3), particles=10, agents=("fastslam2", "hybrid")
     )
     full = tmp_path / "full"
     reference = summarise(config, run_experiment(config, full, progress=False))
     part = tmp_path / "part"
-    run_experiment(ExperimentConfig(**{**config.__dict__, "runs": 1}), part, progress=False)  # "interrupted"
+    one_run = SimulatedLogs(scenario=tiny_scenario, noise=("low",), runs=1)
+    run_experiment(ExperimentSpec(**{**config.__dict__, "logs": one_run}), part, progress=False)  # "interrupted"
     first = (part / "runs" / "low" / "seed_00000.npz").stat().st_mtime_ns
     written = []
     records = run_experiment(config, part, progress=False, on_finished=written.append)
@@ -135,8 +136,11 @@ PLUGIN = """
 
 
     class DeadReckoning:
+        association_mode = "known"
+
         def __init__(self, config):
             self.model, self.dt = BicycleModel(config.wheelbase), config.dt
+            self._path = []
 
         def reset(self, initial_pose, *, seed=None):
             self.pose = np.asarray(initial_pose, float).copy()
@@ -246,7 +250,7 @@ def test_slam_compare_runs_a_dataset(tmp_path, utias_excerpt):  # noqa: F811
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--dataset", "utias"], "needs path"),
+        (["--dataset", "utias"], "needs --path"),
         (["--dataset", "utias", "--path", ".", "--runs", "6"], "robots 1-5"),
         (["--dataset", "victoria", "--path", ".", "--runs", "2"], "runs must be 1"),
     ],

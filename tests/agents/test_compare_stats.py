@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.compare import bootstrap_ci, paired_difference, runs_needed
+from agents.experiment import bootstrap_ci, paired_difference, runs_needed
 
 
 def test_bootstrap_of_two_values_is_their_range():

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.compare.run_cli import main
+from agents.experiment.run_cli import main
 from tests.slam_env.test_datasets import utias_excerpt, victoria_excerpt  # noqa: F401  (fixtures)
 
 
@@ -21,7 +21,7 @@ def test_sim_run_writes_metrics_and_picture(tmp_path, tiny_scenario):
     fs2, dead = metrics["estimators"]["fastslam2"], metrics["estimators"]["deadreckoning"]
     assert fs2["status"] == "ok" and fs2["landmarks"] == 8
     assert fs2["ate_m"] < dead["ate_m"] or fs2["ate_m"] < 0.5
-    assert math.isfinite(fs2["landmark_rmse_m"]) and math.isfinite(fs2["map_ospa_m"])
+    assert math.isfinite(fs2["aligned_landmark_rmse_m"]) and math.isfinite(fs2["aligned_map_ospa_m"])
     assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -54,7 +54,7 @@ def test_victoria_excerpt_runs_with_ml(tmp_path, victoria_excerpt):  # noqa: F81
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--agent", "fastslam9"], "unknown estimator"),
+        (["--agent", "fastslam9"], "unknown agent"),
         (["--dataset", "utias"], "--path"),
         (["--dataset", "utias", "--path", "/nonexistent"], "does not exist"),
         (["--particles", "0"], "particles"),

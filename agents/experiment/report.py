@@ -13,9 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.compare.runner import ExperimentConfig, TaskRecord
-from agents.compare.stats import bootstrap_ci, paired_difference, runs_needed
-from agents.replay import finite_mean
+from agents.evaluation import finite_mean
+from agents.experiment.spec import ExperimentSpec
+from agents.experiment.stats import bootstrap_ci, paired_difference, runs_needed
+from agents.experiment.store import TaskRecord
 
 __all__ = ["summarise", "write_outputs"]
 
@@ -47,41 +48,53 @@ def _per_agent(records: list[TaskRecord], noise: str, index: int, metric: str) -
     """One value per run of ``noise`` (NaN for failed runs), in seed order."""
     values = []
     for rec in records:
-        if rec.noise != noise:
+        if rec.group != noise:
             continue
         entry = rec.agents[index]
         values.append(entry["metrics"].get(metric, math.nan) if entry["status"] == "ok" else math.nan)
     return np.asarray(values, dtype=np.float64)
 
 
-def summarise(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, Any]:
+def position_metric(spec: ExperimentSpec) -> tuple[str, str, str]:
+    """(stored metric, summary key stem, label) of the path error this experiment is summarised by.
+
+    Unaligned time-mean error for logs whose truth is in the estimator's frame;
+    the ATE after a rigid alignment for logs whose truth is not (Victoria Park's GPS)."""
+    if spec.aligned:
+        return "ate_m", "ate", "ATE after alignment"
+    return "position_error_mean", "position_error", "position error"
+
+
+def summarise(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, Any]:
     """The ``summary.json`` document (README: "What slam-compare writes")."""
     ci = {"seed": BOOTSTRAP_SEED}
-    runs_done = {n: sum(r.noise == n for r in records) for n in config.noise}
+    runs_done = {n: sum(r.group == n for r in records) for n in spec.groups}
     summary: dict[str, Any] = {
-        "scenario": config.identity()["scenario"],
-        "particles": config.particles,
+        "scenario": spec.logs.label,
+        "position_metric": position_metric(spec)[0],
+        "particles": spec.particles,
         "runs": min(runs_done.values()) if runs_done else 0,
         "noise": {},
     }
-    for noise in config.noise:
+    metric, stem, _ = position_metric(spec)
+    for noise in spec.groups:
         per_agent = {}
-        for i, name in enumerate(config.agents):
-            pos = _per_agent(records, noise, i, "position_error_mean")
+        for i, name in enumerate(spec.agents):
+            pos = _per_agent(records, noise, i, metric)
             lm = _per_agent(records, noise, i, "landmark_error_mean")
             per_agent[name] = {
-                "position_error_mean": finite_mean(pos),
-                "position_error_ci95": list(bootstrap_ci(pos, **ci)),
+                f"{stem}_mean": finite_mean(pos),
+                f"{stem}_ci95": list(bootstrap_ci(pos, **ci)),
                 "landmark_error_mean": finite_mean(lm),
                 "landmark_error_ci95": list(bootstrap_ci(lm, **ci)),
                 "nees_mean": finite_mean(_per_agent(records, noise, i, "nees_mean")),
                 "wall_time_s_mean": finite_mean(_per_agent(records, noise, i, "wall_time_s")),
             }
         paired = {}
-        for (i, a), (j, b) in itertools.combinations(enumerate(config.agents), 2):
+        for (i, a), (j, b) in itertools.combinations(enumerate(spec.agents), 2):
             pos = paired_difference(
-                _per_agent(records, noise, i, "position_error_mean"),
-                _per_agent(records, noise, j, "position_error_mean"),
+                _per_agent(records, noise, i, metric),
+                _per_agent(records, noise, j, metric),
                 **ci,
             )
             lm = paired_difference(
@@ -90,8 +103,8 @@ def summarise(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, 
                 **ci,
             )
             paired[f"{a}-{b}"] = {
-                "position_error_diff_mean": pos["diff_mean"],
-                "position_error_diff_ci95": pos["diff_ci95"],
+                f"{stem}_diff_mean": pos["diff_mean"],
+                f"{stem}_diff_ci95": pos["diff_ci95"],
                 "landmark_error_diff_mean": lm["diff_mean"],
                 "landmark_error_diff_ci95": lm["diff_ci95"],
                 "a_better_runs": pos["a_better_runs"],
@@ -100,7 +113,7 @@ def summarise(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, 
     return summary
 
 
-def runs_csv(config: ExperimentConfig, records: list[TaskRecord]) -> str:
+def runs_csv(spec: ExperimentSpec, records: list[TaskRecord]) -> str:
     """One row per (noise, seed, agent)."""
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=CSV_FIELDS, lineterminator="\n")
@@ -110,8 +123,8 @@ def runs_csv(config: ExperimentConfig, records: list[TaskRecord]) -> str:
             m, d = entry["metrics"], entry["diagnostics"]
             row = {k: m.get(k, "") for k in CSV_FIELDS if k in m}
             row.update(
-                noise=rec.noise,
-                seed=rec.seed,
+                noise=rec.group,
+                seed=rec.index,
                 agent=entry["agent"],
                 resample_count=d.get("resample_count", ""),
                 covariance_repairs=sum((d.get("repairs") or {}).values()) if d.get("repairs") else 0,
@@ -121,12 +134,12 @@ def runs_csv(config: ExperimentConfig, records: list[TaskRecord]) -> str:
     return buffer.getvalue()
 
 
-def diagnostics(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str, Any]:
+def diagnostics(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, Any]:
     """Covariance repairs per slot and resampling counts, summed and averaged over runs."""
     out: dict[str, Any] = {}
-    for noise in config.noise:
-        for i, name in enumerate(config.agents):
-            entries = [r.agents[i] for r in records if r.noise == noise and r.agents[i]["status"] == "ok"]
+    for noise in spec.groups:
+        for i, name in enumerate(spec.agents):
+            entries = [r.agents[i] for r in records if r.group == noise and r.agents[i]["status"] == "ok"]
             repairs: dict[str, int] = {}
             for e in entries:
                 for slot, count in (e["diagnostics"].get("repairs") or {}).items():
@@ -141,19 +154,20 @@ def diagnostics(config: ExperimentConfig, records: list[TaskRecord]) -> dict[str
     return out
 
 
-def verdict(config: ExperimentConfig, summary: dict[str, Any]) -> list[str]:
+def verdict(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
     """Plain sentences on the seed paper's claim, computed from the numbers."""
-    if HYBRID not in config.agents or len(config.agents) < 2:
+    if HYBRID not in spec.agents or len(spec.agents) < 2:
         return ["The hybrid was not compared with another estimator, so the paper's claim is not tested here."]
     lines = []
     holds_everywhere = True
+    stem = position_metric(spec)[1]
     for noise, block in summary["noise"].items():
         agents = block["agents"]
-        for metric, label in (("position_error", "path"), ("landmark_error", "landmark")):
+        for metric, label in ((stem, "path"), ("landmark_error", "landmark")):
             means = {a: v[f"{metric}_mean"] for a, v in agents.items()}
             best = min(means, key=lambda a: math.inf if math.isnan(means[a]) else means[a])
             resolved, unresolved = [], []
-            for other in config.agents:
+            for other in spec.agents:
                 if other == HYBRID:
                     continue
                 key, sign = (
@@ -189,15 +203,15 @@ def verdict(config: ExperimentConfig, summary: dict[str, Any]) -> list[str]:
     return [head, "", *lines]
 
 
-def runs_needed_table(config: ExperimentConfig, records: list[TaskRecord]) -> list[str]:
+def runs_needed_table(spec: ExperimentSpec, records: list[TaskRecord]) -> list[str]:
     """Markdown rows: paired mean difference, its spread and the runs needed to resolve it."""
     rows = [
         "| noise | pair | metric | mean diff [m] | sd of diff [m] | runs needed (95%, power 0.8) |",
         "|---|---|---|---:|---:|---:|",
     ]
-    for noise in config.noise:
-        for (i, a), (j, b) in itertools.combinations(enumerate(config.agents), 2):
-            for metric in ("position_error_mean", "landmark_error_mean"):
+    for noise in spec.groups:
+        for (i, a), (j, b) in itertools.combinations(enumerate(spec.agents), 2):
+            for metric in (position_metric(spec)[0], "landmark_error_mean"):
                 d = paired_difference(_per_agent(records, noise, i, metric), _per_agent(records, noise, j, metric))
                 need = runs_needed(d["diff_mean"], d["diff_sd"])
                 rows.append(
@@ -207,32 +221,33 @@ def runs_needed_table(config: ExperimentConfig, records: list[TaskRecord]) -> li
     return rows
 
 
-def write_outputs(config: ExperimentConfig, records: list[TaskRecord], out: str | Path) -> dict[str, Any]:
+def write_outputs(spec: ExperimentSpec, records: list[TaskRecord], out: str | Path) -> dict[str, Any]:
     """Write runs.csv, summary.json, diagnostics.json, the figures and report.md; return the summary."""
-    from agents.compare import figures
+    from agents.experiment import figures
 
     out = Path(out)
-    summary = summarise(config, records)
-    _atomic_write(out / "runs.csv", runs_csv(config, records))
+    summary = summarise(spec, records)
+    _atomic_write(out / "runs.csv", runs_csv(spec, records))
     _atomic_write(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    diag = diagnostics(config, records)
+    diag = diagnostics(spec, records)
     _atomic_write(out / "diagnostics.json", json.dumps(diag, indent=1) + "\n")
-    images = figures.write_figures(config, records, out)
-    _atomic_write(out / "report.md", report_markdown(config, records, summary, diag, images))
+    images = figures.write_figures(spec, records, out)
+    _atomic_write(out / "report.md", report_markdown(spec, records, summary, diag, images))
     return summary
 
 
-def summary_table(config: ExperimentConfig, summary: dict[str, Any]) -> list[str]:
+def summary_table(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
     """Markdown rows of the per-agent means and intervals."""
+    _, stem, label = position_metric(spec)
     rows = [
-        "| noise | agent | position error [m] (95% CI) | landmark error [m] (95% CI) | NEES | wall time [s] |",
+        f"| noise | agent | {label} [m] (95% CI) | landmark error [m] (95% CI) | NEES | wall time [s] |",
         "|---|---|---|---|---:|---:|",
     ]
     for noise, block in summary["noise"].items():
         for name, v in block["agents"].items():
-            p, lm = v["position_error_ci95"], v["landmark_error_ci95"]
+            p, lm = v[f"{stem}_ci95"], v["landmark_error_ci95"]
             rows.append(
-                f"| {noise} | {name} | {v['position_error_mean']:.3f} ({p[0]:.3f}-{p[1]:.3f}) "
+                f"| {noise} | {name} | {v[f'{stem}_mean']:.3f} ({p[0]:.3f}-{p[1]:.3f}) "
                 f"| {v['landmark_error_mean']:.3f} ({lm[0]:.3f}-{lm[1]:.3f}) | {v['nees_mean']:.1f} "
                 f"| {v['wall_time_s_mean']:.2f} |"
             )
@@ -240,30 +255,30 @@ def summary_table(config: ExperimentConfig, summary: dict[str, Any]) -> list[str
 
 
 def report_markdown(
-    config: ExperimentConfig,
+    spec: ExperimentSpec,
     records: list[TaskRecord],
     summary: dict[str, Any],
     diag: dict[str, Any],
     images: list[str],
 ) -> str:
     """The report: tables, figures, verdict, runs needed, repairs and resampling."""
-    failed = [(r.noise, r.seed, e["agent"], e["status"]) for r in records for e in r.agents if e["status"] != "ok"]
+    failed = [(r.group, r.index, e["agent"], e["status"]) for r in records for e in r.agents if e["status"] != "ok"]
     lines = [
         f"# Comparison on `{summary['scenario']}`",
         "",
-        f"{summary['runs']} runs per noise level, {config.particles} particles, agents: "
-        f"{', '.join(config.agents)}; first seed {config.seed}. Errors are metres, time-averaged over "
+        f"{summary['runs']} runs per noise level, {spec.particles} particles, agents: "
+        f"{', '.join(spec.agents)}; first seed or robot {spec.indices[0]}. Errors are metres, time-averaged over "
         "each run, then averaged over runs; intervals are 95% percentile-bootstrap intervals over runs.",
         "",
-        *summary_table(config, summary),
+        *summary_table(spec, summary),
         "",
         "## The paper's claim",
         "",
-        *verdict(config, summary),
+        *verdict(spec, summary),
         "",
         "## How many runs would resolve each difference",
         "",
-        *runs_needed_table(config, records),
+        *runs_needed_table(spec, records),
         "",
         "## Covariance repairs and resampling",
         "",

@@ -7,12 +7,11 @@ from pathlib import Path
 import numpy as np
 
 import slam_env
-from agents.compare.runner import ExperimentConfig, estimator_seed, resolve_agent
+from agents.experiment.plugins import resolve_agent
+from agents.experiment.spec import ExperimentSpec, SimulatedLogs
 
 
-def animate_run(
-    config: ExperimentConfig, out: Path, *, noise: str | None = None, every: int = 40, size: int = 480
-) -> Path:
+def animate_run(spec: ExperimentSpec, out: Path, *, noise: str | None = None, every: int = 40, size: int = 480) -> Path:
     """Drive the first run's episode again, step the first agent with it, draw every ``every`` steps.
 
     The episode is the same as the experiment's (same scenario, noise and seed),
@@ -20,17 +19,18 @@ def animate_run(
     """
     from PIL import Image
 
-    if config.dataset != "sim":
+    logs = spec.logs
+    if not isinstance(logs, SimulatedLogs):
         raise ValueError("--animate draws simulated runs only")
-    noise = noise or config.noise[0]
-    seed, spec = config.seeds[0], config.agents[-1]
+    noise = noise or logs.noise[0]
+    seed, name, position = logs.indices[0], spec.agents[-1], len(spec.agents) - 1
     env = slam_env.LandmarkSLAMEnv(
-        scenario=config.scenario, noise=noise, loops=config.loops, render_mode="rgb_array", render_size=size
+        scenario=logs.scenario, noise=noise, loops=logs.loops, render_mode="rgb_array", render_size=size
     )
-    estimator = resolve_agent(spec)(
-        env.config, env.scenario.n_landmarks, config.particles, estimator_seed(seed, len(config.agents) - 1)
+    estimator = resolve_agent(name)(
+        logs.load(noise, seed), spec.particles, spec.seed_of(seed, position), spec.association, dict(spec.options)
     )
-    controller = slam_env.WaypointController(env.scenario.waypoints, env.config.vehicle, env.config.dt, config.loops)
+    controller = slam_env.WaypointController(env.scenario.waypoints, env.config.vehicle, env.config.dt, logs.loops)
     obs, info = env.reset(seed=seed)
     estimator.reset(info["true_pose"])
     frames = []
@@ -53,7 +53,7 @@ def animate_run(
             )
             frames.append(Image.fromarray(env.render()))
     env.close()
-    path = out / f"animation_{noise}_{spec.replace(':', '_').replace('/', '_')}.gif"
+    path = out / f"animation_{noise}_{name.replace(':', '_').replace('/', '_')}.gif"
     tmp = path.with_name(f".{path.stem}.tmp.gif")
     frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=80, loop=0)
     tmp.replace(path)

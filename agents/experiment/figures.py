@@ -1,0 +1,141 @@
+"""The figures: error norm against time (the seed paper's Figs. 2 and 3), one run's map (Fig. 1), and
+``slam-run``'s paths and maps over the ground truth.
+
+Figures are :class:`matplotlib.figure.Figure` objects drawn without pyplot, so
+nothing here changes matplotlib's process-wide state (backend, open figures).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from agents.experiment.spec import ExperimentSpec
+from agents.experiment.store import TaskRecord
+from slam_env.render import ellipse_points
+
+__all__ = ["run_trajectory_figure", "write_figures"]
+
+
+def _save(fig: Figure, path: Path) -> None:
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+
+
+def _error_figure(spec: ExperimentSpec, records: list[TaskRecord], noise: str, key: str, label: str) -> Figure:
+    fig = Figure(figsize=(7.5, 4.2))
+    ax = fig.subplots()
+    runs = [r for r in records if r.group == noise]
+    for i, name in enumerate(spec.agents):
+        series = [r.array(i, key) for r in runs if r.array(i, key) is not None]
+        if not series:
+            continue
+        length = min(len(s) for s in series)
+        stack = np.vstack([s[:length] for s in series])
+        times = runs[0].arrays["times"][:length]
+        with warnings.catch_warnings():  # the landmark error is NaN before the first scan
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(stack, axis=0)
+            if len(series) > 1:
+                half = 1.96 * np.nanstd(stack, axis=0, ddof=1) / np.sqrt(len(series))
+                ax.fill_between(times, mean - half, mean + half, alpha=0.2)
+        ax.plot(times, mean, label=f"{name} ({len(series)} runs)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{label} [m]")
+    ax.set_title(f"{label}, {noise} noise: mean over runs with 95% band")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def _trajectory_figure(spec: ExperimentSpec, record: TaskRecord) -> Figure:
+    fig = Figure(figsize=(7, 7))
+    ax = fig.subplots()
+    truth = record.arrays["true_poses"]
+    lms = record.arrays["true_landmarks"]
+    ax.plot(truth[:, 0], truth[:, 1], "k-", lw=1.2, label="true path")
+    ax.plot(lms[:, 0], lms[:, 1], "k*", ms=8, label="true landmarks")
+    for i, name in enumerate(spec.agents):
+        path = record.array(i, "path")
+        if path is None:
+            continue
+        (line,) = ax.plot(path[:, 0], path[:, 1], lw=1, label=f"{name} path")
+        ids = record.array(i, "landmark_ids")
+        covs = record.array(i, "landmark_covs")
+        means = record.array(i, "landmarks")
+        if ids is not None and covs is not None and len(ids):
+            sel = ids < len(means)
+            m = means[ids[sel]]
+            ax.plot(m[:, 0], m[:, 1], "+", color=line.get_color(), ms=7)
+            for ring in ellipse_points(m, covs[sel], n_sigma=2.0, n=36):
+                ax.plot(*np.vstack([ring, ring[:1]]).T, color=line.get_color(), lw=0.6)
+        particles = record.array(i, "particles")
+        if particles is not None:
+            ax.plot(particles[:, 0], particles[:, 1], ".", color=line.get_color(), ms=2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{record.group} noise, seed {record.index}: estimates with 2-sigma landmark ellipses")
+    ax.legend(loc="center", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def write_figures(spec: ExperimentSpec, records: list[TaskRecord], out: Path) -> list[str]:
+    """Write path_error_<noise>.png, landmark_error_<noise>.png, trajectory_<noise>.png; return the names."""
+    names = []
+    for noise in spec.groups:
+        runs = [r for r in records if r.group == noise]
+        if not runs:
+            continue
+        for key, stem, label in (
+            ("position_error", "path_error", "vehicle position error norm"),
+            ("landmark_error", "landmark_error", "landmark position error norm"),
+        ):
+            _save(_error_figure(spec, records, noise, key, label), out / f"{stem}_{noise}.png")
+            names.append(f"{stem}_{noise}.png")
+        _save(_trajectory_figure(spec, runs[0]), out / f"trajectory_{noise}.png")
+        names.append(f"trajectory_{noise}.png")
+    return names
+
+
+def run_trajectory_figure(record: TaskRecord, agents: tuple[str, ...], title: str, path: Path) -> None:
+    """Paths and maps of one task over its ground truth, in the truth's frame after each run's alignment."""
+    fig = Figure(figsize=(8, 8))
+    ax = fig.subplots()
+    truth = record.arrays["true_poses"][:, :2]
+    lms = record.arrays["true_landmarks"]
+    has_truth = np.isfinite(truth).all(axis=1)
+    style = "k-" if has_truth.mean() > 0.5 else "k."
+    ax.plot(truth[has_truth, 0], truth[has_truth, 1], style, ms=1.5, lw=1, label="ground truth")
+    if len(lms):
+        ax.plot(lms[:, 0], lms[:, 1], "k*", ms=9, label="true landmarks")
+    for i, name in enumerate(agents):
+        entry = record.agents[i]
+        p, m = record.array(i, "path"), record.array(i, "landmark_means")
+        if entry["status"] != "ok" or p is None:
+            continue
+        p = p[:, :2]
+        alignment = entry.get("alignment")
+        if alignment:
+            a = alignment["rotation_rad"]
+            rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+            shift = np.asarray(alignment["shift_m"])
+            p, m = p @ rot.T + shift, (m @ rot.T + shift if m is not None and len(m) else m)
+        (line,) = ax.plot(p[:, 0], p[:, 1], lw=0.8, label=f"{name} path")
+        if m is not None and len(m):
+            ax.plot(m[:, 0], m[:, 1], "+", color=line.get_color(), ms=5, label=f"{name} map ({len(m)})")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{title}: estimates aligned to the ground truth")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)

@@ -1,0 +1,156 @@
+"""Command-line pieces both commands share: the log options, the agent options and ``--option KEY=VALUE``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from agents.experiment.plugins import BASELINES, _probe_log, resolve_agent
+from agents.experiment.spec import DatasetLogs, ExperimentSpec, SimulatedLogs
+from agents.fastslam import PRESETS, FastSLAMSettings, for_log
+from agents.fastslam.presets import plan_options
+
+__all__ = ["add_estimator_arguments", "add_log_arguments", "parse_option", "spec_from_arguments"]
+
+#: Settings that have their own flags, so ``--option`` may not set them.
+_OWN_FLAGS = {"n_particles": "--particles", "association": "--association"}
+
+
+def parse_option(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` with VALUE read as a boolean (true/false), an integer, a float (inf too) or a string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ValueError(f"--option takes KEY=VALUE, got {text!r}")
+    value: Any
+    low = raw.strip().lower()
+    if low in ("true", "false"):
+        value = low == "true"
+    else:
+        try:
+            value = int(raw)
+        except ValueError:
+            try:
+                value = float(raw)
+            except ValueError:
+                value = raw
+    if isinstance(value, float) and math.isnan(value):
+        raise ValueError(f"--option {key}: NaN is not a value")
+    return key, value
+
+
+def add_log_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that choose the logs: a simulated scenario, or a dataset."""
+    parser.add_argument(
+        "--dataset",
+        choices=["sim", "utias", "victoria"],
+        default="sim",
+        help="sim (default) simulates --scenario; utias / victoria replay the dataset at --path",
+    )
+    parser.add_argument("--path", help="dataset folder (utias: a MRCLAM_DatasetN folder)")
+    parser.add_argument("--scenario", default="paper41", help="built-in scenario name or JSON file (paper41)")
+    parser.add_argument("--loops", type=int, default=1, help="laps of the route per simulated run (1)")
+    parser.add_argument(
+        "--hide-ids", action="store_true", help="simulate without landmark ids (implies --association ml)"
+    )
+    parser.add_argument("--clutter", type=float, default=0.0, help="simulated false detections per scan (0)")
+
+
+def add_estimator_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the agents: association, particles, seeds and settings overrides."""
+    parser.add_argument(
+        "--association",
+        choices=["known", "ml"],
+        default=None,
+        help="data association of the built-in agents (default: ml for victoria and --hide-ids, known otherwise)",
+    )
+    parser.add_argument("--particles", type=int, default=None, help="particles per estimator (100)")
+    settings = sorted(set(FastSLAMSettings.field_names()) - set(_OWN_FLAGS) - {"motion_model", "measurement_model"})
+    parser.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a setting of every built-in FastSLAM agent, repeatable: "
+        + ", ".join(settings)
+        + "; or a preset's plan option (ufastslam: ut=julier|kim2008). Example: --option exact_weight=true",
+    )
+
+
+def agent_names() -> str:
+    """The agents both commands accept, for --help."""
+    return f"built-in {sorted(PRESETS)}, baselines {sorted(BASELINES)}, or module:Class / path.py:Class plug-ins"
+
+
+def spec_from_arguments(
+    args: argparse.Namespace,
+    agents: Sequence[str],
+    *,
+    noise: Sequence[str],
+    runs: int,
+    first: int,
+    particles: int,
+    estimator_seed: int | None = None,
+) -> ExperimentSpec:
+    """The experiment the options describe; every option error is a ``ValueError`` naming the option."""
+    if args.dataset == "sim":
+        logs: SimulatedLogs | DatasetLogs = SimulatedLogs(
+            scenario=args.scenario,
+            noise=tuple(noise),
+            runs=runs,
+            first_seed=first,
+            loops=args.loops,
+            hide_ids=bool(args.hide_ids),
+            clutter_rate=float(args.clutter),
+        )
+    else:
+        if args.path is None:
+            raise ValueError(f"--dataset {args.dataset} needs --path DIR")
+        if args.dataset == "victoria" and runs != 1:
+            raise ValueError(f"victoria has one log: runs must be 1, got --runs {runs}")
+        if args.dataset == "utias" and not (1 <= first and first + runs - 1 <= 5):
+            raise ValueError(f"utias runs are robots 1-5: --seed {first} and --runs {runs} do not fit")
+        robots = tuple(range(first, first + runs)) if args.dataset == "utias" else (1,)
+        logs = DatasetLogs(args.dataset, args.path, robots)
+    association = args.association or ("ml" if (args.dataset == "victoria" or args.hide_ids) else "known")
+    options = [parse_option(text) for text in args.option]
+    keys = [k for k, _ in options]
+    twice = sorted({k for k in keys if keys.count(k) > 1})
+    if twice:
+        raise ValueError(f"--option sets {twice} more than once")
+    for key, _ in options:
+        if key in _OWN_FLAGS:
+            raise ValueError(f"--option {key}: use {_OWN_FLAGS[key]} instead")
+    spec = ExperimentSpec(
+        logs=logs,
+        agents=tuple(agents),
+        particles=particles,
+        association=association,
+        options=tuple(options),
+        estimator_seed=estimator_seed,
+    )
+    _check_agents(spec)
+    return spec
+
+
+def _check_agents(spec: ExperimentSpec) -> None:
+    """Every agent resolves and every built-in one accepts the options (tried on a tiny log)."""
+    probe = _probe_log()
+    options = dict(spec.options)
+    presets = [name for name in spec.agents if name in PRESETS]
+    for name in spec.agents:
+        resolve_agent(name)
+    if options and not presets:
+        raise ValueError(f"--option applies to built-in agents, and none of {list(spec.agents)} is one")
+    allowed = set(FastSLAMSettings.field_names()).union(*(plan_options(n) for n in presets))
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise ValueError(f"--option: unknown setting(s) {unknown}; valid: {sorted(allowed - set(_OWN_FLAGS))}")
+    for name in presets:
+        mine = {k: v for k, v in options.items() if k in FastSLAMSettings.field_names() or k in plan_options(name)}
+        try:
+            for_log(name, probe, n_particles=1, association=spec.association, **mine)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"--option for {name}: {err}") from None

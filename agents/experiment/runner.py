@@ -1,0 +1,162 @@
+"""The runner: every agent of an experiment on each task's log, one stored file per finished task.
+
+:func:`run_task` loads one log, builds and replays every agent on it (a
+paired comparison) and stores the result; :func:`run_experiment` runs the
+missing tasks, in this process or in worker processes, and returns every
+finished one. ``slam-compare`` runs a grid, ``slam-run`` a single task.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.experiment.plugins import resolve_agent
+from agents.experiment.spec import ExperimentSpec
+from agents.experiment.store import TaskRecord, check_output_folder, load_records, pending_tasks, write_task
+from agents.replay import replay
+
+__all__ = ["run_experiment", "run_task"]
+
+
+def _diagnostics(diag: dict[str, Any]) -> dict[str, Any]:
+    """The estimator's diagnostics without the per-scan N_eff list (its mean instead)."""
+    out = {k: v for k, v in diag.items() if k != "ess"}
+    out["ess_mean"] = float(np.mean(diag["ess"])) if diag.get("ess") else None
+    return out
+
+
+def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
+    """Load one log, replay every agent on it, write the task's file atomically; return its path.
+
+    An agent that fails is recorded with its error (the traceback goes to
+    ``<out>/logs/``) and the others go on.
+    """
+    log = spec.logs.load(group, index)
+    arrays: dict[str, np.ndarray] = {
+        "times": log.times,
+        "true_poses": log.true_poses,
+        "true_landmarks": log.true_landmarks,
+    }
+    options = dict(spec.options)
+    records = []
+    for position, name in enumerate(spec.agents):
+        record: dict[str, Any] = {"agent": name, "status": "ok", "metrics": {}, "diagnostics": {}}
+        try:
+            estimator = resolve_agent(name)(
+                log, spec.particles, spec.seed_of(index, position), spec.association, options
+            )
+            result = replay(estimator, log)
+            metrics = result.metrics()
+            position_key = "ate_m" if spec.aligned else "position_error_mean"
+            if not np.isfinite(metrics[position_key]):
+                raise FloatingPointError("the position error is not finite (the estimator diverged)")
+            # a NaN landmark error only means the estimator keeps no map (dead reckoning, say)
+            record["metrics"] = metrics
+            record["diagnostics"] = _diagnostics(result.diagnostics)
+            record["alignment"] = result.alignment
+            est = estimator.estimate()
+            arrays.update(
+                {
+                    f"agent{position}.position_error": result.position_error,
+                    f"agent{position}.landmark_error": result.landmark_error,
+                    f"agent{position}.path": result.path,
+                    f"agent{position}.landmarks": result.landmarks,
+                    f"agent{position}.landmark_ids": np.asarray(est.landmark_ids),
+                    f"agent{position}.landmark_means": np.asarray(est.landmark_means),
+                    f"agent{position}.landmark_covs": np.asarray(est.landmark_covs),
+                    f"agent{position}.particles": np.asarray(est.particle_poses),
+                }
+            )
+        except Exception as err:  # one agent failing must not stop the others
+            record["status"] = f"error: {type(err).__name__}: {err}"
+            log_dir = Path(out) / "logs"
+            log_dir.mkdir(parents=True, exist_ok=True)
+            (log_dir / f"{group}_seed{index:05d}_agent{position}.log").write_text(
+                f"agent {name!r}, {group!r}, index {index}\n\n{traceback.format_exc()}"
+            )
+        records.append(record)
+    return write_task(Path(out), spec, group, index, records, arrays)
+
+
+def run_experiment(
+    spec: ExperimentSpec,
+    out: str | Path,
+    *,
+    jobs: int = 1,
+    progress: bool = True,
+    on_finished: Callable[[Path], None] | None = None,
+) -> list[TaskRecord]:
+    """Run the missing tasks of ``spec`` into ``out`` and return every finished task.
+
+    Parameters
+    ----------
+    spec : ExperimentSpec
+    out : path
+        Output folder.
+    jobs : int
+        Worker processes (1 runs in this process).
+    progress : bool
+        Show a progress bar with elapsed and remaining time (tqdm, on stderr).
+    on_finished : callable, optional
+        Called with the path of each task file as it is written.
+
+    Raises
+    ------
+    ConfigMismatchError
+        If ``out`` holds another experiment.
+    AgentSpecError
+        If an agent cannot be built (before any work).
+    """
+    out = Path(out)
+    for name in spec.agents:
+        resolve_agent(name)  # fail before any work
+    check_output_folder(spec, out)
+    todo = pending_tasks(spec, out)
+    bar = _progress(len(todo), progress)
+    try:
+        for path in _execute(spec, out, todo, jobs):
+            bar.update(1)
+            if on_finished is not None:
+                on_finished(path)
+    finally:
+        bar.close()
+    return load_records(spec, out)
+
+
+def _execute(spec: ExperimentSpec, out: Path, todo: list[tuple[str, int]], jobs: int) -> Iterable[Path]:
+    if jobs <= 1 or len(todo) <= 1:
+        for group, index in todo:
+            yield run_task(spec, group, index, out)
+        return
+    pool = ProcessPoolExecutor(max_workers=jobs)
+    try:
+        futures = [pool.submit(run_task, spec, group, index, out) for group, index in todo]
+        for future in as_completed(futures):
+            yield future.result()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)  # finished runs are already on disk
+        raise
+    pool.shutdown()
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    if not enabled or total == 0:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", desc="slam-compare", file=sys.stderr)
