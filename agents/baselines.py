@@ -81,5 +81,5 @@ class DeadReckoning:
 
     @property
     def path(self) -> np.ndarray:
-        """Pose after reset and after each predict/update (one entry per observe)."""
-        return np.asarray(self._path)
+        """Pose after reset and after each predict/update (one entry per observe); (0, 3) before reset."""
+        return np.asarray(self._path).reshape(-1, 3)

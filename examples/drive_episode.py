@@ -8,10 +8,7 @@ from __future__ import annotations
 import sys
 
 import gymnasium as gym
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+from matplotlib.image import imsave
 
 import slam_env
 
@@ -29,7 +26,7 @@ def main(out: str = "episode.png") -> str:
         scans += bool(obs["mask"].any())
     frame = env.render()
     env.close()
-    plt.imsave(out, frame)
+    imsave(out, frame)
     print(f"{info['step']} steps, {scans} scans, {info['time']:.1f} s simulated; picture in {out}")
     return out
 

@@ -19,8 +19,12 @@ from agents.models import BicycleModel
 class DeadReckoning:
     """Integrate the noisy odometry with the bicycle model; no map."""
 
+    #: how the harness scores the map: by landmark id (this estimator keeps none)
+    association_mode = "known"
+
     def __init__(self, wheelbase: float = 4.0, dt: float = 0.025) -> None:
         self.model, self.dt = BicycleModel(wheelbase), dt
+        self._path: list[np.ndarray] = []  # readable before reset, so isinstance(..., agents.Estimator) holds
 
     def reset(self, initial_pose: np.ndarray, *, seed: int | None = None) -> None:
         self.pose = np.asarray(initial_pose, dtype=float).copy()
@@ -49,7 +53,7 @@ class DeadReckoning:
 
     @property
     def path(self) -> np.ndarray:
-        return np.asarray(self._path)
+        return np.asarray(self._path).reshape(-1, 3)
 
 
 def main() -> dict[str, float]:

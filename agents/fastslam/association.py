@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -95,6 +95,7 @@ class Association(Protocol):
     """Known or estimated data association, as the filter uses it."""
 
     name: str
+    supports_exact_weight: bool
 
     def reset(self) -> None:
         """A new episode."""
@@ -124,6 +125,13 @@ class KnownAssociation:
     """
 
     name = "known"
+    #: FastSLAM 2.0's exact weight needs every particle to re-observe the same landmark
+    supports_exact_weight = True
+
+    @classmethod
+    def from_settings(cls, settings: Any, model: RangeBearingModel, keeps_pose_covariance: bool) -> KnownAssociation:
+        """Known association has no settings."""
+        return cls()
 
     def reset(self) -> None:
         self.unassociated = 0
@@ -206,6 +214,17 @@ class MaximumLikelihoodAssociation:
     """
 
     name = "ml"
+    supports_exact_weight = False
+
+    @classmethod
+    def from_settings(
+        cls, settings: Any, model: RangeBearingModel, keeps_pose_covariance: bool
+    ) -> MaximumLikelihoodAssociation:
+        """The gates, existence counters and (with a pose covariance to form it from) the revisit drift."""
+        drift = RevisitDrift(settings.max_revisit_drift) if settings.revisit_drift and keeps_pose_covariance else None
+        existence = ExistenceCounters(model, settings.sensor_range, settings.field_of_view)
+        noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
+        return cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift)
 
     def __init__(
         self,
@@ -362,4 +381,8 @@ class _MLScan:
             owner.drift.record(ps, self.predicted_covs, owner.scan)
 
 
-ASSOCIATIONS = ("known", "ml")
+#: association mode -> implementation; a joint-compatibility test would be one more entry.
+ASSOCIATIONS: dict[str, type[KnownAssociation] | type[MaximumLikelihoodAssociation]] = {
+    KnownAssociation.name: KnownAssociation,
+    MaximumLikelihoodAssociation.name: MaximumLikelihoodAssociation,
+}

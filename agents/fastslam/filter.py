@@ -28,17 +28,7 @@ from typing import Any
 import numpy as np
 
 from agents.estimator import SLAMEstimate, check_observation
-from agents.fastslam.association import (
-    LATE,
-    NEW,
-    UPDATE,
-    Association,
-    Decision,
-    KnownAssociation,
-    MaximumLikelihoodAssociation,
-)
-from agents.fastslam.drift import RevisitDrift
-from agents.fastslam.existence import ExistenceCounters
+from agents.fastslam.association import ASSOCIATIONS, LATE, NEW, UPDATE, Association, Decision
 from agents.fastslam.landmarks import initialise_landmarks, update_landmarks
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
@@ -96,24 +86,12 @@ class FastSLAM:
                 settings.exact_weight,
                 name,
             )
-        self.association: Association = self._association(settings)
-        self.particles: ParticleSet | None = None
-
-    def _association(self, settings: FastSLAMSettings) -> Association:
-        if settings.association == "known":
-            return KnownAssociation()
-        drift = None
-        if settings.revisit_drift and self.pose_step.keeps_pose_covariance:
-            drift = RevisitDrift(settings.max_revisit_drift)
-        existence = ExistenceCounters(self.measurement_model, settings.sensor_range, settings.field_of_view)
-        return MaximumLikelihoodAssociation(
-            self.measurement_model,
-            self.measurement_noise_cov,
-            settings.gate_accept,
-            settings.gate_new,
-            existence,
-            drift,
+        self.association: Association = ASSOCIATIONS[settings.association].from_settings(
+            settings, self.measurement_model, self.pose_step.keeps_pose_covariance
         )
+        if settings.exact_weight and not self.association.supports_exact_weight:
+            raise ValueError(f"exact_weight is implemented for association='known' only, not {settings.association!r}")
+        self.particles: ParticleSet | None = None
 
     @property
     def association_mode(self) -> str:

@@ -159,9 +159,7 @@ class FastSLAMSettings:
         if not 0.0 <= self.resample_threshold <= 1.0:
             raise ValueError(f"resample_threshold must be in [0, 1] (a fraction of N), got {self.resample_threshold!r}")
         if self.association not in ASSOCIATIONS:
-            raise ValueError(f"association must be one of {list(ASSOCIATIONS)}, got {self.association!r}")
-        if self.exact_weight and self.association != "known":
-            raise ValueError("exact_weight is implemented for association='known' only")
+            raise ValueError(f"association must be one of {sorted(ASSOCIATIONS)}, got {self.association!r}")
         if not 0 < self.gate_accept <= self.gate_new:
             raise ValueError(
                 f"gates must satisfy 0 < gate_accept <= gate_new, got {self.gate_accept!r}, {self.gate_new!r}"

@@ -1,0 +1,101 @@
+"""The one construction route: every public way of building an estimator gives the same settings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import agents
+from agents.experiment.plugins import resolve_agent
+from agents.fastslam import DATASET_SETTINGS, FastSLAMSettings, settings_for
+from agents.gwi import CubatureRule, Linearization, UnscentedTransform
+from slam_env.datasets import load_utias, load_victoria
+from tests.slam_env.test_datasets import utias_excerpt, victoria_excerpt  # noqa: F401  (fixtures)
+
+
+@pytest.fixture
+def logs(paper41_log, utias_excerpt, victoria_excerpt):  # noqa: F811
+    return {
+        "sim": paper41_log,
+        "utias": load_utias(utias_excerpt, 1),
+        "victoria": load_victoria(victoria_excerpt),
+    }
+
+
+@pytest.mark.parametrize("which", ["sim", "utias", "victoria"])
+@pytest.mark.parametrize("name", sorted(agents.PRESETS))
+def test_every_route_gives_the_same_settings(logs, which, name):
+    log = logs[which]
+    association = "ml" if which == "victoria" else "known"
+    routes = {
+        "for_log": agents.for_log(name, log, n_particles=7, seed=1, association=association),
+        "make(source=log)": agents.make(name, log, n_particles=7, seed=1, association=association),
+        "experiment": resolve_agent(name)(log, 7, 1, association),
+        "build": agents.build(name, settings_for(log, n_particles=7, association=association), seed=1),
+    }
+    settings = {route: est.settings for route, est in routes.items()}
+    reference = settings["for_log"]
+    assert all(s == reference for s in settings.values()), settings
+    assert reference.motion_model == agents.models.motion_model_for(log.metadata, log.config.wheelbase)
+    assert reference.landmark_capacity == max(len(log.true_landmarks), 1)
+    # the dataset's recommendations reach every route (the old slam-compare --dataset victoria missed them)
+    expected_gate = DATASET_SETTINGS.get(log.metadata.get("source", ""), {}).get("gate_new", 18.4)
+    assert reference.gate_new == expected_gate
+    assert (which == "victoria") == (expected_gate == 40.0)
+
+
+def test_env_and_config_routes_agree(paper41_log):
+    import gymnasium as gym
+
+    env = gym.make("slam_env/LandmarkSLAM-v0", scenario="paper41", noise="low")
+    from_env = agents.make("hybrid", env=env, seed=0).settings
+    from_config = agents.make("hybrid", env.unwrapped.config, n_landmarks=41, seed=0).settings
+    from_log = agents.for_log("hybrid", paper41_log, seed=0).settings
+    assert from_env == from_config == from_log
+    env.close()
+
+
+def test_overrides_are_validated_against_the_settings_fields(paper41_log):
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['gate_nwe'\].*gate_new"):
+        agents.for_log("hybrid", paper41_log, gate_nwe=30.0)
+    with pytest.raises(ValueError, match=r"unknown setting\(s\) \['speed'\]"):
+        settings_for(paper41_log, speed=1.0)
+    with pytest.raises(TypeError, match="revisit_drift must be True or False"):
+        agents.for_log("hybrid", paper41_log, association="ml", revisit_drift="no")
+    with pytest.raises(ValueError, match="ut must be"):
+        agents.for_log("ufastslam", paper41_log, ut="nonsense")
+    with pytest.raises(ValueError, match="unknown option"):
+        agents.for_log("hybrid", paper41_log, ut="kim2008")  # ut is ufastslam's plan option only
+    assert agents.for_log("hybrid", paper41_log, gate_new=30.0).settings.gate_new == 30.0
+
+
+def test_settings_are_frozen_and_comparable(paper41_log):
+    a = settings_for(paper41_log)
+    with pytest.raises(AttributeError):
+        a.dt = 0.1  # type: ignore[misc]
+    assert a == settings_for(paper41_log) and a != a.replace(gate_new=30.0)
+    assert isinstance(a.control_noise_cov, tuple) and hash(a.to_dict().__repr__())
+    assert FastSLAMSettings.field_names()[0] == "motion_model"
+
+
+def test_a_custom_plan_goes_through_the_same_route(paper41_log):
+    plan = agents.Plan(CubatureRule(), Linearization(), UnscentedTransform(), Linearization())
+    est = agents.for_log(plan, paper41_log, n_particles=20, seed=3)
+    assert est.plan is plan and est.settings == agents.for_log("hybrid", paper41_log, n_particles=20).settings
+    assert est.plan.describe()["proposal_update"] == "linearization"
+    result = agents.replay(est, paper41_log)
+    assert np.isfinite(result.position_error_mean) and result.position_error_mean < 5.0
+    # the same plan as a preset's gives the preset's numbers, seed for seed
+    hybrid_plan = agents.PRESETS["hybrid"]()
+    a = agents.replay(agents.for_log(hybrid_plan, paper41_log, n_particles=20, seed=3), paper41_log)
+    b = agents.replay(agents.for_log("hybrid", paper41_log, n_particles=20, seed=3), paper41_log)
+    assert np.array_equal(a.path, b.path)
+    with pytest.raises(ValueError, match="plan options"):
+        agents.build(plan, settings_for(paper41_log), ut="kim2008")
+
+
+def test_a_new_estimator_is_an_estimator_before_reset(paper41_log):
+    for est in (agents.for_log("fastslam2", paper41_log), resolve_agent("deadreckoning")(paper41_log, 1, 0)):
+        assert isinstance(est, agents.Estimator)
+        assert est.path.shape == (0, 3) and est.association_mode == "known"
+    assert agents.for_log("hybrid", paper41_log, association="ml").association_mode == "ml"
