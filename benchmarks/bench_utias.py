@@ -30,19 +30,17 @@ def one_robot(task: tuple[str, int]) -> list[dict]:
         for name in ESTIMATORS:
             if name == "deadreckoning" and association == "ml":
                 continue
-            options = argparse.Namespace(particles=100, estimator_seed=1, association=association)
-            est = build(name, log, options)
-            result = replay(est, log)
-            m = evaluate(log, result, est.estimate())
+            result = replay(resolve_agent(name)(log, 100, 1, association), log)  # slam-run's estimator seed 1
+            m = result.metrics()
             rows.append(
                 {
                     "robot": robot,
                     "estimator": name,
                     "association": association,
                     "ate_m": m.get("ate_m"),
-                    "landmark_rmse_m": m.get("landmark_rmse_m"),
-                    "map_ospa_m": m.get("map_ospa_m"),
-                    "landmarks": m["landmarks"],
+                    "landmark_rmse_m": m["aligned_landmark_rmse_m"],  # both after the path's rigid alignment
+                    "map_ospa_m": m["aligned_map_ospa_m"],
+                    "landmarks": int(m["landmarks"]),
                     "wall_time_s": m["wall_time_s"],
                     "log_duration_s": float(log.times[-1]),
                 }

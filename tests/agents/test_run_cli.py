@@ -65,3 +65,37 @@ def test_bad_options(tmp_path, capsys, args, message):
         main([*args, "--out", str(tmp_path / "never")])
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_slam_run_takes_plug_ins_and_options_like_slam_compare(tmp_path, tiny_scenario, monkeypatch):
+    (tmp_path / "local_plugin.py").write_text(
+        "from agents import DeadReckoning\n"
+        "from agents.models import motion_model_for\n\n\n"
+        "def Plugin(log):\n"
+        "    return DeadReckoning(motion_model_for(log.metadata, log.config.wheelbase), log.config.dt)\n"
+    )
+    monkeypatch.chdir(tmp_path)  # module:Class for a module in the current folder
+    out = tmp_path / "run"
+    code = main(["--scenario", tiny_scenario, "--compare", "local_plugin:Plugin", "deadreckoning", "fastslam2",
+                 "--option", "exact_weight=true", "--particles", "10", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())["estimators"]
+    assert metrics["local_plugin:Plugin"]["ate_m"] == metrics["deadreckoning"]["ate_m"]  # the same estimator
+    assert metrics["fastslam2"]["status"] == "ok"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--compare", "fastslam2", "fastslam2"], "listed twice"),
+        (["--option", "exact_weight=yes"], "exact_weight must be True or False"),
+        (["--option", "gate_nwe=3"], "unknown setting"),
+        (["--option", "n_particles=3"], "--particles"),
+        (["--agent", "fastslam1", "--option", "exact_weight=true"], "needs a proposal"),
+    ],
+)
+def test_bad_estimator_options_exit_2(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--out", str(tmp_path / "never")])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
