@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 from _results import save_result
-from agents.compare.run_cli import build, evaluate
 
+from agents.experiment.plugins import resolve_agent
 from agents.replay import replay
 from slam_env.datasets import load_utias
 
