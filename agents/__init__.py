@@ -6,23 +6,36 @@ custom :class:`Plan`, through the one construction route
 :func:`settings_for`; ``agents.replay(estimator, log)`` runs any
 :class:`Estimator` over a :class:`slam_env.EpisodeLog` and scores it
 (:mod:`agents.evaluation`).
+
+The names below are imported on first use, so that ``import agents.gwi``
+loads the rules alone (not the simulator, pymunk or gymnasium).
 """
 
-from agents import gwi, models
-from agents.baselines import DeadReckoning
-from agents.estimator import Estimator, ReportsDiagnostics, SLAMEstimate, check_observation
-from agents.fastslam import (
-    PRESETS,
-    SLOTS,
-    FastSLAM,
-    FastSLAMSettings,
-    Plan,
-    build,
-    for_log,
-    make,
-    settings_for,
-)
-from agents.replay import RunResult, replay
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: public name -> the module that defines it
+_EXPORTS = {
+    "PRESETS": "agents.fastslam",
+    "SLOTS": "agents.fastslam",
+    "DeadReckoning": "agents.baselines",
+    "Estimator": "agents.estimator",
+    "FastSLAM": "agents.fastslam",
+    "FastSLAMSettings": "agents.fastslam",
+    "Plan": "agents.fastslam",
+    "ReportsDiagnostics": "agents.estimator",
+    "RunResult": "agents.evaluation",
+    "SLAMEstimate": "agents.estimator",
+    "build": "agents.fastslam",
+    "check_observation": "agents.estimator",
+    "for_log": "agents.fastslam",
+    "make": "agents.fastslam",
+    "replay": "agents.replay",
+    "settings_for": "agents.fastslam",
+}
+_SUBMODULES = ("baselines", "estimator", "evaluation", "experiment", "fastslam", "gwi", "metrics", "models", "replay")
 
 __all__ = [
     "PRESETS",
@@ -44,3 +57,26 @@ __all__ = [
     "replay",
     "settings_for",
 ]
+
+if TYPE_CHECKING:
+    from agents import gwi, models
+    from agents.baselines import DeadReckoning
+    from agents.estimator import Estimator, ReportsDiagnostics, SLAMEstimate, check_observation
+    from agents.evaluation import RunResult
+    from agents.fastslam import PRESETS, SLOTS, FastSLAM, FastSLAMSettings, Plan, build, for_log, make, settings_for
+    from agents.replay import replay
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f"agents.{name}")
+    else:
+        raise AttributeError(f"module 'agents' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*__all__, *_SUBMODULES])

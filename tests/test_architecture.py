@@ -69,3 +69,12 @@ def test_slam_env_never_imports_agents():
 def test_agents_import_slam_env():
     # the check above is only meaningful if the scan sees real imports
     assert "slam_env" in imported_modules("agents")
+
+
+def test_importing_the_rules_loads_no_simulator():
+    import subprocess
+    import sys
+
+    code = "import sys, agents.gwi; print(sorted(m for m in ('slam_env', 'pymunk', 'gymnasium') if m in sys.modules))"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert result.stdout.strip() == "[]"

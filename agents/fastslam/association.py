@@ -24,7 +24,7 @@ import numpy as np
 from agents.fastslam.drift import RevisitDrift
 from agents.fastslam.existence import ExistenceCounters
 from agents.fastslam.particles import ParticleSet
-from agents.gwi.gaussian import mahalanobis_2d, wrapped_difference
+from agents.gwi.gaussian import LOG_2PI, loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 from agents.models import RangeBearingModel
 
 __all__ = [
@@ -238,8 +238,10 @@ class MaximumLikelihoodAssociation:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
         self.existence, self.drift = existence, drift
+        # a measurement that starts (or is discarded from) a landmark is weighted like one at
+        # the new-landmark gate with covariance R: the likelihood of "this is something new"
         self.new_landmark_log_likelihood = float(
-            -0.5 * self.gate_new - math.log(2 * math.pi) - 0.5 * math.log(np.linalg.det(measurement_noise_cov))
+            -0.5 * self.gate_new - LOG_2PI - 0.5 * math.log(np.linalg.det(measurement_noise_cov))
         )
 
     def reset(self) -> None:
@@ -289,7 +291,7 @@ class MaximumLikelihoodAssociation:
                 s = s + hs @ self.drift.drift(ps, cols, self.scan) @ np.swapaxes(hs, -1, -2)
             innovation = wrapped_difference(z, z_hat, model.angle_dims)
             d2, det = mahalanobis_2d(innovation, s)
-            log_likelihood = -0.5 * d2 - math.log(2 * math.pi) - 0.5 * np.log(det)
+            log_likelihood = loglik_from_mahalanobis_2d(d2, det)
         available = ps.exists[:, cols] & ~matched[:, cols] & (d2 <= self.gate_new) & np.isfinite(log_likelihood)
         # the largest likelihood, not the smallest distance: a fresh landmark's wide
         # covariance makes every nearby measurement look close to it, and its larger

@@ -33,7 +33,7 @@ from agents.fastslam.landmarks import initialise_landmarks, update_landmarks
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
 from agents.fastslam.proposal import GWIProposal, MotionSampling
-from agents.fastslam.resampling import RESAMPLERS, effective_sample_size
+from agents.fastslam.resampling import maybe_resample
 from agents.fastslam.settings import FastSLAMSettings
 
 __all__ = ["SLOTS", "FastSLAM", "Plan"]
@@ -230,15 +230,9 @@ class FastSLAM:
             raise FloatingPointError(f"{self.name}: non-finite particle log-weights after a scan")
         ps.log_weights -= ps.log_weights.max()  # keep them near 0; only differences matter
         scan.close()
-        self._maybe_resample(ps)
-
-    def _maybe_resample(self, ps: ParticleSet) -> None:
-        w = ps.weights()
-        ess = effective_sample_size(w)
+        ess, resampled = maybe_resample(ps, self.rng, self.settings.resample_threshold, self.settings.resampler)
         self.ess_history.append(ess)
-        if ess < self.settings.resample_threshold * ps.n:
-            ps.take(RESAMPLERS[self.settings.resampler](w, self.rng))
-            self.resample_count += 1
+        self.resample_count += int(resampled)
 
     def _require_reset(self) -> ParticleSet:
         if self.particles is None:

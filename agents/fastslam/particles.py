@@ -8,6 +8,7 @@ import numpy as np
 
 from agents.fastslam.resampling import normalise_log_weights
 from agents.gwi.angles import wrap_angle
+from agents.gwi.gaussian import mahalanobis_2d
 
 __all__ = ["ParticleSet"]
 
@@ -156,11 +157,8 @@ class ParticleSet:
         slots = np.flatnonzero(self.exists[index])
         means, covs = self.landmark_means[:, slots], self.landmark_covs[:, slots]  # (N, K, 2), (N, K, 2, 2)
         dev = means - means[index]
-        s = covs + covs[index]
-        det = s[..., 0, 0] * s[..., 1, 1] - s[..., 0, 1] * s[..., 1, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            quad = s[..., 1, 1] * dev[..., 0] ** 2 - 2 * s[..., 0, 1] * dev[..., 0] * dev[..., 1]
-            d2 = (quad + s[..., 0, 0] * dev[..., 1] ** 2) / det
+        with np.errstate(divide="ignore", invalid="ignore"):  # empty slots hold zero covariances
+            d2 = mahalanobis_2d(dev, covs + covs[index])[0]
         agree = self.exists[:, slots] & np.isfinite(d2) & (d2 < gate)
         agree[index] = True
         share = w[:, None] * agree  # (N, K)

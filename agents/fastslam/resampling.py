@@ -6,7 +6,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["RESAMPLERS", "effective_sample_size", "normalise_log_weights", "stratified_resample", "systematic_resample"]
+__all__ = [
+    "RESAMPLERS",
+    "effective_sample_size",
+    "maybe_resample",
+    "normalise_log_weights",
+    "stratified_resample",
+    "systematic_resample",
+]
 
 
 def normalise_log_weights(log_weights: np.ndarray) -> np.ndarray:
@@ -53,3 +60,19 @@ RESAMPLERS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] =
     "systematic": systematic_resample,
     "stratified": stratified_resample,
 }
+
+
+def maybe_resample(
+    ps: object, rng: np.random.Generator, threshold: float, resampler: str = "systematic"
+) -> tuple[float, bool]:
+    """Resample the particle set ``ps`` in place when N_eff < ``threshold`` * N; return (N_eff before, resampled).
+
+    The resampler draws indices, and ``ps.take`` copies the particles with
+    fancy indexing (no two particles share memory) and resets the weights.
+    """
+    w = ps.weights()  # type: ignore[attr-defined]
+    ess = effective_sample_size(w)
+    resampled = ess < threshold * len(w)
+    if resampled:
+        ps.take(RESAMPLERS[resampler](w, rng))  # type: ignore[attr-defined]
+    return ess, resampled

@@ -22,6 +22,7 @@ __all__ = [
     "gaussian_loglik_2d",
     "inverse_2x2",
     "kalman_update",
+    "loglik_from_mahalanobis_2d",
     "mahalanobis_2d",
     "wrapped_difference",
 ]
@@ -39,19 +40,24 @@ def inverse_2x2(cov: np.ndarray) -> np.ndarray:
 
 
 def mahalanobis_2d(innovation: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Squared Mahalanobis distances d^2 = e^T S^-1 e and determinants det S, for (..., 2) and (..., 2, 2)."""
-    d2 = np.einsum("...i,...ij,...j->...", innovation, inverse_2x2(cov), innovation)
-    det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] * cov[..., 1, 0]
-    return d2, det
+    """Squared Mahalanobis distances d^2 = e^T S^-1 e and determinants det S, for (..., 2) and (..., 2, 2).
+
+    The closed form of a symmetric S = [[a, b], [b, d]]: d^2 = (d x^2 - 2 b x y + a y^2) / (a d - b^2).
+    """
+    a, b, d = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+    det = a * d - b * b
+    x, y = innovation[..., 0], innovation[..., 1]
+    return (d * x * x - 2.0 * b * x * y + a * y * y) / det, det
 
 
 def gaussian_loglik_2d(innovation: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """log N(innovation; 0, cov) for 2-D innovations (N, 2) and positive definite covs (N, 2, 2)."""
-    a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
-    det = a * d - b * b
-    x, y = innovation[:, 0], innovation[:, 1]
-    quad = (d * x * x - 2.0 * b * x * y + a * y * y) / det
-    return -0.5 * (quad + np.log(det)) - LOG_2PI
+    """log N(innovation; 0, cov) for 2-D innovations (..., 2) and positive definite covs (..., 2, 2)."""
+    return loglik_from_mahalanobis_2d(*mahalanobis_2d(innovation, cov))
+
+
+def loglik_from_mahalanobis_2d(d2: np.ndarray, det: np.ndarray) -> np.ndarray:
+    """log N from a 2-D squared Mahalanobis distance and the covariance's determinant."""
+    return -0.5 * (d2 + np.log(det)) - LOG_2PI
 
 
 def gaussian_loglik(x: np.ndarray, mean: np.ndarray, cov: np.ndarray, angle_dims: Sequence[int] = ()) -> np.ndarray:

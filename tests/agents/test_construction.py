@@ -10,11 +10,10 @@ from agents.experiment.plugins import resolve_agent
 from agents.fastslam import DATASET_SETTINGS, FastSLAMSettings, settings_for
 from agents.gwi import CubatureRule, Linearization, UnscentedTransform
 from slam_env.datasets import load_utias, load_victoria
-from tests.slam_env.test_datasets import utias_excerpt, victoria_excerpt  # noqa: F401  (fixtures)
 
 
 @pytest.fixture
-def logs(paper41_log, utias_excerpt, victoria_excerpt):  # noqa: F811
+def logs(paper41_log, utias_excerpt, victoria_excerpt):
     return {
         "sim": paper41_log,
         "utias": load_utias(utias_excerpt, 1),

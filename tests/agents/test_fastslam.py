@@ -7,6 +7,7 @@ import pytest
 
 import agents
 from agents.fastslam import ParticleSet, effective_sample_size, stratified_resample, systematic_resample
+from agents.fastslam.resampling import maybe_resample
 from agents.models import BicycleModel
 from tests.agents.linear_models import B, LinearMotion, RelativePosition
 
@@ -152,9 +153,9 @@ def test_resampled_particles_share_no_arrays():
     est.particles.landmark_means[:, 0] = np.arange(50)[:, None]
     est.particles.exists[:, 0] = True
     before = est.particles.landmark_means
-    est._maybe_resample(est.particles)
+    ess, resampled = maybe_resample(est.particles, np.random.default_rng(0), 1.0)
     ps = est.particles
-    assert est.resample_count == 1
+    assert resampled and ess < 1.01 and np.all(ps.log_weights == 0.0)  # one particle carried the weight; weights reset
     np.testing.assert_array_equal(ps.landmark_means[:, 0, 0], 7.0)
     assert not np.shares_memory(ps.landmark_means, before)
     ps.landmark_means[0, 0] = [-1.0, -1.0]

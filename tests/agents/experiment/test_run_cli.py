@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from agents.experiment.run_cli import main
-from tests.slam_env.test_datasets import utias_excerpt, victoria_excerpt  # noqa: F401  (fixtures)
 
 
 def test_sim_run_writes_metrics_and_picture(tmp_path, tiny_scenario):
@@ -33,7 +32,7 @@ def test_hidden_ids_default_to_ml_association(tmp_path, tiny_scenario):
     assert metrics["estimators"]["hybrid"]["landmarks"] >= 6
 
 
-def test_utias_excerpt_runs(tmp_path, utias_excerpt):  # noqa: F811
+def test_utias_excerpt_runs(tmp_path, utias_excerpt):
     out = tmp_path / "run"
     code = main(["--dataset", "utias", "--path", str(utias_excerpt), "--robot", "1", "--agent", "fastslam1",
                  "--particles", "10", "--out", str(out)])  # fmt: skip
@@ -42,7 +41,7 @@ def test_utias_excerpt_runs(tmp_path, utias_excerpt):  # noqa: F811
     assert metrics["steps"] > 10 and metrics["estimators"]["fastslam1"]["landmarks"] == 2
 
 
-def test_victoria_excerpt_runs_with_ml(tmp_path, victoria_excerpt):  # noqa: F811
+def test_victoria_excerpt_runs_with_ml(tmp_path, victoria_excerpt):
     out = tmp_path / "run"
     code = main(["--dataset", "victoria", "--path", str(victoria_excerpt), "--particles", "10", "--out", str(out)])
     assert code == 0

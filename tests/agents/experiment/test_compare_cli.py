@@ -14,7 +14,6 @@ import pytest
 from agents.experiment import ExperimentSpec, SimulatedLogs, load_records, run_experiment
 from agents.experiment.compare_cli import main
 from agents.experiment.report import summarise
-from tests.slam_env.test_datasets import utias_excerpt  # noqa: F401  (a fixture)
 
 AGENT_KEYS = {
     "position_error_mean",
@@ -237,7 +236,7 @@ def test_python_dash_m_agents_is_the_cli():
     assert "slam-compare" in result.stdout and "--quick" in result.stdout
 
 
-def test_slam_compare_runs_a_dataset(tmp_path, utias_excerpt):  # noqa: F811
+def test_slam_compare_runs_a_dataset(tmp_path, utias_excerpt):
     out = tmp_path / "utias"
     code = main(["--dataset", "utias", "--path", str(utias_excerpt), "--runs", "1", "--agents", "fastslam2",
                  "hybrid", "--particles", "10", "--out", str(out), "--jobs", "1", "--no-progress"])  # fmt: skip
@@ -260,3 +259,23 @@ def test_bad_dataset_options(tmp_path, capsys, args, message):
         main([*args, "--out", str(tmp_path / "never"), "--no-progress"])
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_path_plugin_is_imported_once_per_process(tmp_path, tiny_scenario):
+    counter = tmp_path / "imports.txt"
+    plugin = tmp_path / "counted.py"
+    plugin.write_text(
+        f"from pathlib import Path\nwith Path({str(counter)!r}).open('a') as f:\n    f.write('imported\\n')\n"
+        "from agents import DeadReckoning\nfrom agents.models import motion_model_for\n\n\n"
+        "def Counted(log):\n"
+        "    return DeadReckoning(motion_model_for(log.metadata, log.config.wheelbase), log.config.dt)\n"
+    )
+    args = ["--scenario", tiny_scenario, "--runs", "3", "--noise", "low", "--jobs", "1", "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "out"), "--agents", f"{plugin}:Counted", "deadreckoning"]) == 0
+    assert counter.read_text().splitlines() == ["imported"]  # not once per task
+    rows = list(csv.DictReader((tmp_path / "out" / "runs.csv").open()))
+    assert {r["agent"] for r in rows} == {f"{plugin}:Counted", "deadreckoning"} and len(rows) == 6
+    by_agent = {}
+    for r in rows:
+        by_agent.setdefault(r["agent"], []).append(r["position_error_mean"])
+    assert by_agent[f"{plugin}:Counted"] == by_agent["deadreckoning"]  # the baseline, through both routes

@@ -1,0 +1,48 @@
+"""The one scorer: unaligned errors in the estimator's frame, aligned ones for truth in another frame."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+import agents
+from agents.evaluation import evaluate, truth_in_estimator_frame
+from agents.replay import record
+
+
+def _rigidly_moved(log, angle: float, shift: np.ndarray):
+    """The same log with its truth (poses and landmarks) rotated by ``angle`` and shifted: another frame."""
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    poses = log.true_poses.copy()
+    poses[:, :2] = poses[:, :2] @ rot.T + shift
+    landmarks = log.true_landmarks @ rot.T + shift
+    return dataclasses.replace(log, true_poses=poses, true_landmarks=landmarks,
+                               metadata={**log.metadata, "truth_frame": "other"})  # fmt: skip
+
+
+def test_truth_in_another_frame_is_scored_after_alignment_only(paper41_log):
+    trace = record(agents.for_log("fastslam2", paper41_log, n_particles=20, seed=2), paper41_log)
+    same = evaluate(paper41_log, trace)
+    moved_log = _rigidly_moved(paper41_log, 0.7, np.array([120.0, -40.0]))
+    moved = evaluate(moved_log, trace)
+    assert truth_in_estimator_frame(paper41_log) and not truth_in_estimator_frame(moved_log)
+    # unaligned errors are defined in the estimator's frame only
+    assert np.isfinite(same.position_error_mean) and np.isnan(moved.position_error_mean)
+    assert np.isnan(moved.landmark_error_mean) and moved.nees.size == 0
+    # aligned errors do not depend on the truth's frame
+    assert np.isclose(moved.ate_m, same.ate_m, rtol=1e-9)
+    assert np.isclose(moved.aligned_landmark_rmse_m, same.aligned_landmark_rmse_m, rtol=1e-9)
+    assert np.isclose(moved.aligned_map_ospa_m, same.aligned_map_ospa_m, rtol=1e-9)
+    assert np.isclose(moved.alignment["rotation_rad"] - same.alignment["rotation_rad"], 0.7)
+    # the ATE never exceeds the unaligned RMSE (the identity is one of the alignments)
+    assert same.ate_m <= same.position_rmse + 1e-12
+
+
+def test_metrics_names_both_families(paper41_log):
+    result = agents.replay(agents.for_log("fastslam1", paper41_log, n_particles=10, seed=0), paper41_log)
+    metrics = result.metrics()
+    assert metrics["position_error_mean"] == result.position_error_mean
+    assert metrics["ate_m"] == result.ate_m and metrics["aligned_map_ospa_m"] == result.aligned_map_ospa_m
+    assert metrics["landmarks"] == 41 and metrics["truth_points"] == paper41_log.n_steps
+    assert metrics["real_time_factor"] > 1.0
