@@ -4,6 +4,8 @@ Record them before a restructuring or a new backend, and compare after::
 
     python benchmarks/seeded_outputs.py record  /tmp/before.json
     python benchmarks/seeded_outputs.py compare /tmp/before.json [--tolerance 0]
+    python benchmarks/seeded_outputs.py runs OLD/runs.csv NEW/runs.csv        # two slam-compare outputs
+    python benchmarks/seeded_outputs.py runs OLD/metrics.json NEW/metrics.json  # two slam-run outputs
 
 Each case replays one estimator over one seeded log and keeps its exact
 numbers: the time-averaged and final errors, NEES, resampling count, the final
@@ -191,9 +193,40 @@ def compare(path: Path, tolerance: float) -> int:
     return 1 if moved else 0
 
 
+#: metrics.json keys renamed since the first release: the aligned map errors are named as such.
+RENAMED = {"map_ospa_m": "aligned_map_ospa_m", "landmark_rmse_m": "aligned_landmark_rmse_m"}
+#: what a rerun may change: timings.
+TIMINGS = {"wall_time_s", "real_time_factor"}
+
+
+def compare_command_outputs(before: Path, after: Path) -> int:
+    """Compare two ``runs.csv`` (slam-compare) or ``metrics.json`` (slam-run) files, timings left out."""
+    if before.suffix == ".csv":
+        import csv
+
+        def rows(path: Path) -> dict:
+            return {
+                (r["noise"], r["seed"], r["agent"]): {k: v for k, v in r.items() if k not in TIMINGS}
+                for r in csv.DictReader(path.open())
+            }
+
+        a, b = rows(before), rows(after)
+        moved = sorted(str(k) for k in set(a) | set(b) if a.get(k) != b.get(k))
+    else:
+        a, b = json.loads(before.read_text()), json.loads(after.read_text())
+        moved = [k for k in a if k != "estimators" and a[k] != b.get(k)]
+        for agent, m in a["estimators"].items():
+            n = b["estimators"].get(agent, {})
+            moved += [f"{agent}.{k}" for k, v in m.items() if k not in TIMINGS and n.get(RENAMED.get(k, k)) != v]
+    print(f"{len(a)} entries compared; moved: {moved or 'none'}")
+    return 1 if moved else 0
+
+
 if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "runs":
+        sys.exit(compare_command_outputs(Path(sys.argv[2]), Path(sys.argv[3])))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=["record", "compare"])
+    parser.add_argument("action", choices=["record", "compare"], help="(or: runs OLD NEW, see the docstring)")
     parser.add_argument("file", type=Path)
     parser.add_argument("--tolerance", type=float, default=0.0, help="relative tolerance for floats (0: exact)")
     args = parser.parse_args()

@@ -26,7 +26,9 @@ __all__ = ["run_experiment", "run_task"]
 
 
 def _diagnostics(diag: dict[str, Any]) -> dict[str, Any]:
-    """The estimator's diagnostics without the per-scan N_eff list (its mean instead)."""
+    """The estimator's diagnostics without the per-scan N_eff list (its mean instead); {} when it reports none."""
+    if not diag:
+        return {}
     out = {k: v for k, v in diag.items() if k != "ess"}
     out["ess_mean"] = float(np.mean(diag["ess"])) if diag.get("ess") else None
     return out
