@@ -16,6 +16,9 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+# the function, eagerly: the submodule of the same name would otherwise shadow it once imported
+from agents.replay import replay
+
 #: public name -> the module that defines it
 _EXPORTS = {
     "PRESETS": "agents.fastslam",
@@ -32,7 +35,6 @@ _EXPORTS = {
     "check_observation": "agents.estimator",
     "for_log": "agents.fastslam",
     "make": "agents.fastslam",
-    "replay": "agents.replay",
     "settings_for": "agents.fastslam",
 }
 _SUBMODULES = ("baselines", "estimator", "evaluation", "experiment", "fastslam", "gwi", "metrics", "models", "replay")
@@ -64,7 +66,6 @@ if TYPE_CHECKING:
     from agents.estimator import Estimator, ReportsDiagnostics, SLAMEstimate, check_observation
     from agents.evaluation import RunResult
     from agents.fastslam import PRESETS, SLOTS, FastSLAM, FastSLAMSettings, Plan, build, for_log, make, settings_for
-    from agents.replay import replay
 
 
 def __getattr__(name: str) -> Any:

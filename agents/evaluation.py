@@ -25,7 +25,21 @@ import numpy as np
 from agents.gwi import wrap_angle
 from agents.metrics import absolute_trajectory_error, align_2d, matched_landmark_error, ospa
 
-__all__ = ["RunResult", "Trace", "evaluate", "finite_mean", "truth_in_estimator_frame"]
+__all__ = [
+    "MAX_TRUTH_JUMP_M",
+    "RunResult",
+    "Trace",
+    "evaluate",
+    "finite_mean",
+    "truth_in_estimator_frame",
+    "truth_jumps",
+]
+
+#: A fix of truth in another frame (GPS) this far [m] from the position interpolated in time between
+#: its two neighbouring fixes is a jump and is left out of the aligned metrics. On Victoria Park the
+#: GPS jitter leaves 99% of the fixes within 2 m of that interpolation and all but one within 12 m;
+#: the one beyond (136 m) is the jump the dataset's notes warn of.
+MAX_TRUTH_JUMP_M = 20.0
 
 
 def finite_mean(values: np.ndarray) -> float:
@@ -33,6 +47,22 @@ def finite_mean(values: np.ndarray) -> float:
     values = np.asarray(values, dtype=np.float64)
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if finite.size else float("nan")
+
+
+def truth_jumps(times: np.ndarray, positions: np.ndarray, max_jump: float = MAX_TRUTH_JUMP_M) -> np.ndarray:
+    """Which true positions (T, 2) at ``times`` (T,) jump from the track of their neighbours (bool, T).
+
+    A point is a jump when it lies more than ``max_jump`` [m] from the
+    position interpolated linearly in time between the previous and the next
+    point; the first and last points are never rejected.
+    """
+    jumps = np.zeros(len(times), dtype=bool)
+    if len(times) < 3:
+        return jumps
+    w = (times[1:-1] - times[:-2]) / (times[2:] - times[:-2])
+    interpolated = positions[:-2] + w[:, None] * (positions[2:] - positions[:-2])
+    jumps[1:-1] = np.linalg.norm(positions[1:-1] - interpolated, axis=1) > max_jump
+    return jumps
 
 
 def truth_in_estimator_frame(log: Any) -> bool:
@@ -106,10 +136,17 @@ class RunResult:
     aligned_landmark_rmse_m, aligned_map_ospa_m : float
         The final map in the truth's frame after that alignment: RMSE of
         ``landmarks`` [m], and OSPA (cutoff 5 m) [m].
+    ate_median_m : float
+        Median position error after that alignment [m].
     alignment : dict
         ``rotation_rad`` and ``shift_m`` of the alignment (empty without truth).
     truth_points : int
-        Steps with a true position.
+        Steps with a true position used by the aligned metrics.
+    truth_rejected : int
+        True positions left out as jumps (:func:`truth_jumps`; truth in another frame only).
+    landmarks_within_1m : float
+        Fraction of the final map's landmarks within 1 m of a true landmark after the alignment
+        (NaN without true landmarks).
     real_time_factor : float
         Log duration / wall time.
     """
@@ -128,8 +165,11 @@ class RunResult:
     ate_m: float = float("nan")
     aligned_landmark_rmse_m: float = float("nan")
     aligned_map_ospa_m: float = float("nan")
+    ate_median_m: float = float("nan")
     alignment: dict[str, Any] = dataclasses.field(default_factory=dict)
     truth_points: int = 0
+    truth_rejected: int = 0
+    landmarks_within_1m: float = float("nan")
     real_time_factor: float = float("nan")
 
     @property
@@ -173,11 +213,14 @@ class RunResult:
             "nees_mean": self.nees_mean,
             "wall_time_s": self.wall_time_s,
             "ate_m": self.ate_m,
+            "ate_median_m": self.ate_median_m,
             "aligned_landmark_rmse_m": self.aligned_landmark_rmse_m,
             "aligned_map_ospa_m": self.aligned_map_ospa_m,
             "map_ospa_m": self.map_ospa,
             "landmarks": float(self.landmark_count),
             "truth_points": float(self.truth_points),
+            "truth_rejected": float(self.truth_rejected),
+            "landmarks_within_1m": self.landmarks_within_1m,
             "real_time_factor": self.real_time_factor,
         }
 
@@ -239,14 +282,25 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
         landmarks[cols] = est.landmark_means[rows]
     truth = log.true_poses[:, :2]
     has_truth = np.isfinite(truth).all(axis=1)
-    aligned: dict[str, Any] = {}
+    rejected = 0
+    if not same_frame:
+        steps = np.flatnonzero(has_truth)
+        jumps = truth_jumps(log.times[steps], truth[steps])
+        has_truth[steps[jumps]] = False
+        rejected = int(jumps.sum())
+    aligned: dict[str, Any] = {"truth_rejected": rejected}
     rot, shift = np.eye(2), np.zeros(2)
     if has_truth.sum() >= 2:
-        aligned["ate_m"] = absolute_trajectory_error(path[has_truth], truth[has_truth])
         rot, shift = align_2d(path[has_truth], truth[has_truth])
+        errors = np.linalg.norm(path[has_truth, :2] @ rot.T + shift - truth[has_truth], axis=1)
+        aligned["ate_m"] = absolute_trajectory_error(path[has_truth], truth[has_truth])
+        aligned["ate_median_m"] = float(np.median(errors))
         aligned["alignment"] = {"rotation_rad": float(math.atan2(rot[1, 0], rot[0, 0])), "shift_m": shift.tolist()}
     if len(true_lms) and len(est.landmark_means):
-        aligned["aligned_map_ospa_m"] = ospa(est.landmark_means @ rot.T + shift, true_lms)
+        moved = est.landmark_means @ rot.T + shift
+        aligned["aligned_map_ospa_m"] = ospa(moved, true_lms)
+        nearest = np.linalg.norm(moved[:, None] - true_lms[None], axis=-1).min(axis=1)
+        aligned["landmarks_within_1m"] = float(np.mean(nearest <= 1.0))
         mapped = np.isfinite(landmarks).all(axis=1)
         if mapped.any():
             error = landmarks[mapped] @ rot.T + shift - true_lms[mapped]

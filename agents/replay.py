@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from agents.estimator import Estimator, ReportsDiagnostics, missing_members
 from agents.evaluation import RunResult, Trace, evaluate, finite_mean
-from slam_env.log import EpisodeLog
+
+if TYPE_CHECKING:  # the simulator is not loaded to replay a log
+    from slam_env.log import EpisodeLog
 
 __all__ = ["RunResult", "finite_mean", "record", "replay"]
 

@@ -56,6 +56,14 @@ def add_log_arguments(parser: argparse.ArgumentParser) -> None:
         "--hide-ids", action="store_true", help="simulate without landmark ids (implies --association ml)"
     )
     parser.add_argument("--clutter", type=float, default=0.0, help="simulated false detections per scan (0)")
+    parser.add_argument("--duration", type=float, default=None, help="datasets: use the first S seconds of each log")
+    parser.add_argument("--max-range", type=float, default=None, help="victoria: drop detections beyond M m (30)")
+    parser.add_argument("--truck", action="append", default=[], metavar="KEY=VALUE",
+                        help="victoria: truck geometry [m], repeatable: wheelbase, encoder_offset, laser_x (3.78), "
+                        "laser_y (0.5)")  # fmt: skip
+    parser.add_argument("--log-noise", action="append", default=[], metavar="KEY=VALUE",
+                        help="datasets: the filters' noise, repeatable: sigma_v [m/s], sigma_g [rad], sigma_r [m], "
+                        "sigma_b [rad]")  # fmt: skip
 
 
 def add_estimator_arguments(parser: argparse.ArgumentParser) -> None:
@@ -96,6 +104,10 @@ def spec_from_arguments(
 ) -> ExperimentSpec:
     """The experiment the options describe; every option error is a ``ValueError`` naming the option."""
     if args.dataset == "sim":
+        given = [f for f, v in (("--duration", args.duration), ("--max-range", args.max_range), ("--truck", args.truck),
+                                ("--log-noise", args.log_noise)) if v]  # fmt: skip
+        if given:
+            raise ValueError(f"{given} apply to --dataset utias / victoria")
         logs: SimulatedLogs | DatasetLogs = SimulatedLogs(
             scenario=args.scenario,
             noise=tuple(noise),
@@ -113,7 +125,9 @@ def spec_from_arguments(
         if args.dataset == "utias" and not (1 <= first and first + runs - 1 <= 5):
             raise ValueError(f"utias runs are robots 1-5: --seed {first} and --runs {runs} do not fit")
         robots = tuple(range(first, first + runs)) if args.dataset == "utias" else (1,)
-        logs = DatasetLogs(args.dataset, args.path, robots)
+        truck = _pairs(args.truck, "--truck", ("wheelbase", "encoder_offset", "laser_x", "laser_y"))
+        noise = _pairs(args.log_noise, "--log-noise", ("sigma_v", "sigma_g", "sigma_r", "sigma_b"))
+        logs = DatasetLogs(args.dataset, args.path, robots, args.duration, args.max_range, truck, noise)
     association = args.association or ("ml" if (args.dataset == "victoria" or args.hide_ids) else "known")
     options = [parse_option(text) for text in args.option]
     keys = [k for k, _ in options]
@@ -133,6 +147,16 @@ def spec_from_arguments(
     )
     _check_agents(spec)
     return spec
+
+
+def _pairs(texts: Sequence[str], flag: str, valid: Sequence[str]) -> tuple[tuple[str, float], ...]:
+    pairs = [parse_option(t) for t in texts]
+    for key, value in pairs:
+        if key not in valid:
+            raise ValueError(f"{flag}: unknown name {key!r}; expected one of {list(valid)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{flag} {key}: expected a finite number, got {value!r}")
+    return tuple((k, float(v)) for k, v in pairs)
 
 
 def _check_agents(spec: ExperimentSpec) -> None:

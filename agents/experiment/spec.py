@@ -119,11 +119,23 @@ class DatasetLogs:
         The dataset folder (for UTIAS a ``MRCLAM_DatasetN`` folder), as given.
     robots : tuple of int
         UTIAS robots (1-5); ``(1,)`` for Victoria Park.
+    duration : float, optional
+        Use the first ``duration`` seconds of each log.
+    max_range : float, optional
+        Victoria Park: drop detections beyond this range [m] (default 30 m, as published).
+    truck : tuple of (name, value)
+        Victoria Park: overrides of the truck geometry (``slam_env.datasets.VICTORIA_TRUCK``).
+    noise : tuple of (name, value)
+        Overrides of the dataset's noise (``sigma_v``, ``sigma_g``, ``sigma_r``, ``sigma_b``).
     """
 
     dataset: str
     path: str
     robots: tuple[int, ...] = (1,)
+    duration: float | None = None
+    max_range: float | None = None
+    truck: tuple[tuple[str, float], ...] = ()
+    noise: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.dataset not in DATASETS:
@@ -132,6 +144,12 @@ class DatasetLogs:
             raise ValueError(f"dataset {self.dataset!r}: folder {self.path!r} does not exist")
         if not self.robots or len(set(self.robots)) != len(self.robots):
             raise ValueError(f"robots must be distinct and at least one, got {list(self.robots)}")
+        from slam_env import datasets
+
+        base = datasets.UTIAS_NOISE if self.dataset == "utias" else datasets.VICTORIA_NOISE
+        dataclasses.replace(base, **dict(self.noise))  # a bad noise value fails here, before any work
+        if self.dataset != "victoria" and (self.truck or self.max_range is not None):
+            raise ValueError("truck and max_range apply to the victoria dataset only")
         valid = range(1, 6) if self.dataset == "utias" else range(1, 2)
         bad = [r for r in self.robots if r not in valid]
         if bad:
@@ -147,13 +165,16 @@ class DatasetLogs:
 
     def load(self, group: str, index: int) -> slam_env.EpisodeLog:
         """Robot ``index`` of UTIAS, or the Victoria Park log."""
+        import dataclasses as dc
+
+        from slam_env import datasets
+
+        base = datasets.UTIAS_NOISE if self.dataset == "utias" else datasets.VICTORIA_NOISE
+        noise = dc.replace(base, **dict(self.noise))
         if self.dataset == "utias":
-            from slam_env.datasets import load_utias
-
-            return load_utias(self.path, index)
-        from slam_env.datasets import load_victoria
-
-        return load_victoria(self.path)
+            return datasets.load_utias(self.path, index, noise=noise, duration=self.duration)
+        extra: dict[str, Any] = {} if self.max_range is None else {"max_range": self.max_range}
+        return datasets.load_victoria(self.path, noise=noise, truck=dict(self.truck), duration=self.duration, **extra)
 
     def identity(self) -> dict[str, Any]:
         return {

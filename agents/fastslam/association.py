@@ -21,6 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from agents.fastslam.divergence import DivergenceGuard
 from agents.fastslam.drift import RevisitDrift
 from agents.fastslam.existence import ExistenceCounters
 from agents.fastslam.particles import ParticleSet
@@ -222,9 +223,11 @@ class MaximumLikelihoodAssociation:
     ) -> MaximumLikelihoodAssociation:
         """The gates, existence counters and (with a pose covariance to form it from) the revisit drift."""
         drift = RevisitDrift(settings.max_revisit_drift) if settings.revisit_drift and keeps_pose_covariance else None
-        existence = ExistenceCounters(model, settings.sensor_range, settings.field_of_view)
+        existence = ExistenceCounters(model, settings.sensor_range, settings.field_of_view, settings.keep_after)
         noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
-        return cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift)
+        guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction)
+        return cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
+                   settings.report_after)  # fmt: skip
 
     def __init__(
         self,
@@ -234,10 +237,14 @@ class MaximumLikelihoodAssociation:
         gate_new: float,
         existence: ExistenceCounters,
         drift: RevisitDrift | None,
+        guard: DivergenceGuard | None = None,
+        report_after: int = 0,
     ) -> None:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
         self.existence, self.drift = existence, drift
+        self.guard = guard or DivergenceGuard()
+        self.report_after = int(report_after)
         # a measurement that starts (or is discarded from) a landmark is weighted like one at
         # the new-landmark gate with covariance R: the likelihood of "this is something new"
         self.new_landmark_log_likelihood = float(
@@ -246,6 +253,7 @@ class MaximumLikelihoodAssociation:
 
     def reset(self) -> None:
         self.scan = 0
+        self.guard.reset()
         if self.drift is not None:
             self.drift.reset()
 
@@ -255,11 +263,17 @@ class MaximumLikelihoodAssociation:
         return _MLScan(self, ps, z, predicted_covs)
 
     def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The most probable particle's map, each landmark averaged over the particles that agree with it."""
-        return ps.map_around(int(np.argmax(weights)), weights, self.gate_accept)
+        """The most probable particle's map, each landmark averaged over the particles that agree with it
+        (those whose existence counter has reached ``report_after``)."""
+        best = int(np.argmax(weights))
+        slots, means, covs = ps.map_around(best, weights, self.gate_accept)
+        if self.report_after > 0:
+            keep = ps.existence[best, slots] >= self.report_after
+            slots, means, covs = slots[keep], means[keep], covs[keep]
+        return slots, means, covs
 
-    def diagnostics(self) -> dict[str, int]:
-        return {"unassociated_measurements": 0}
+    def diagnostics(self) -> dict[str, Any]:
+        return {"unassociated_measurements": 0, **self.guard.diagnostics()}
 
     # the search, for one measurement against every particle's map
     def associate(
@@ -277,7 +291,9 @@ class MaximumLikelihoodAssociation:
         if cols.size:
             cols = self._candidate_columns(ps, z, cols)
         if not cols.size:
+            self.nearby = np.zeros(n, dtype=bool)
             return slots, status, np.zeros(n), np.ones(n, dtype=bool)
+        self.nearby = ps.exists[:, cols].any(axis=1)  # a mapped landmark lies near the measurement
         model = self.model
         mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
         poses = ps.poses[:, None, :]
@@ -343,10 +359,14 @@ class _MLScan:
         self.matched = np.zeros(shape, dtype=bool)  # each landmark once per scan
         self.ambiguous = np.zeros(shape, dtype=bool)  # a discard's best landmark
         self.drifting = np.zeros(shape, dtype=bool)  # matched only thanks to the drift
+        self.nearby = np.zeros(ps.n)  # per particle: measurements with a mapped landmark nearby
+        self.failed = np.zeros(ps.n)  # ... of which failed the gates
 
     def decide(self, k: int) -> Decision:
         ps = self.ps
         slots, status, best_log_likelihood, consistent = self.owner.associate(ps, self.z[k], self.matched)
+        self.nearby += self.owner.nearby
+        self.failed += self.owner.nearby & (status != UPDATE)
         self.matched = _fit_columns(self.matched, ps.capacity)
         update = np.flatnonzero(status == UPDATE)
         if update.size:
@@ -381,6 +401,8 @@ class _MLScan:
         )
         if owner.drift is not None:
             owner.drift.record(ps, self.predicted_covs, owner.scan)
+        w = ps.weights()
+        owner.guard.observe(float(w @ self.failed), float(w @ self.nearby), owner.scan)
 
 
 #: association mode -> implementation; a joint-compatibility test would be one more entry.

@@ -27,10 +27,17 @@ class ExistenceCounters:
         [m]
     field_of_view : float
         [rad], centred on the heading.
+
+    keep_after : float
+        A landmark whose counter has reached this value is established: its
+        counter no longer falls and it is never removed (``inf``: none is).
     """
 
-    def __init__(self, model: RangeBearingModel, sensor_range: float, field_of_view: float) -> None:
+    def __init__(
+        self, model: RangeBearingModel, sensor_range: float, field_of_view: float, keep_after: float = np.inf
+    ) -> None:
         self.model, self.sensor_range, self.field_of_view = model, float(sensor_range), float(field_of_view)
+        self.keep_after = float(keep_after)
 
     def update(
         self, ps: ParticleSet, matched: np.ndarray, ambiguous: np.ndarray, drifting: np.ndarray, scan: int
@@ -56,5 +63,6 @@ class ExistenceCounters:
         before = ps.existence[:, cols]
         tentative_unconfirmed = unseen & (before == 1)
         counter = before + hit.astype(np.int32) - miss.astype(np.int32)
-        ps.existence[:, cols] = counter
-        ps.exists[:, cols] = exists & (counter >= 0) & ~tentative_unconfirmed
+        established = before >= self.keep_after
+        ps.existence[:, cols] = np.where(established, np.maximum(counter, before), counter)
+        ps.exists[:, cols] = exists & (((counter >= 0) & ~tentative_unconfirmed) | established)

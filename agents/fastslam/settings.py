@@ -92,6 +92,19 @@ class FastSLAMSettings:
         Cap on that drift's position standard deviation [m] (np.inf lifts it).
     sensor_range, field_of_view : float
         Sensor reach [m] and field of view [rad] for the existence counters.
+    keep_after : float
+        ML association: a landmark whose existence counter has reached this
+        value is established and never removed (occlusion and a detector's
+        misses on a real log would otherwise delete it); ``inf``: every
+        landmark can be removed.
+    report_after : int
+        ML association: the map estimate reports a landmark once its existence
+        counter has reached this value (0: every landmark the particle holds).
+    divergence_window : int
+        ML association: the run is flagged as diverged when, over this many
+        consecutive scans, more than ``divergence_fraction`` of the
+        measurements that had a mapped landmark nearby failed the gates.
+    divergence_fraction : float
     """
 
     motion_model: MotionModel
@@ -111,17 +124,26 @@ class FastSLAMSettings:
     max_revisit_drift: float = 2.0
     sensor_range: float = math.inf
     field_of_view: float = 2 * math.pi
+    keep_after: float = math.inf
+    report_after: int = 0
+    divergence_window: int = 50
+    divergence_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
-        for name in ("n_particles", "landmark_capacity"):
+        for name, least in (
+            ("n_particles", 1),
+            ("landmark_capacity", 1),
+            ("report_after", 0),
+            ("divergence_window", 1),
+        ):
             value = getattr(self, name)
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
                 raise TypeError(f"{name} must be an int, got {value!r}")
-            if value < 1:
-                raise ValueError(f"{name} must be >= 1, got {value}")
+            if value < least:
+                raise ValueError(f"{name} must be >= {least}, got {value}")
             put(name, int(value))
         if not callable(getattr(self.motion_model, "step", None)) or not hasattr(self.motion_model, "control_dim"):
             raise TypeError(
@@ -148,6 +170,8 @@ class FastSLAMSettings:
             "max_revisit_drift",
             "sensor_range",
             "field_of_view",
+            "keep_after",
+            "divergence_fraction",
         ):
             put(name, _number(getattr(self, name), name))
         for name in ("exact_weight", "revisit_drift"):
@@ -166,6 +190,10 @@ class FastSLAMSettings:
             )
         if not self.max_revisit_drift > 0:  # also rejects NaN; np.inf lifts the cap
             raise ValueError(f"max_revisit_drift must be a positive distance [m], got {self.max_revisit_drift!r}")
+        if not self.keep_after >= 1:
+            raise ValueError(f"keep_after must be >= 1 (or inf), got {self.keep_after!r}")
+        if not 0.0 < self.divergence_fraction <= 1.0:
+            raise ValueError(f"divergence_fraction must be in (0, 1], got {self.divergence_fraction!r}")
         if not self.sensor_range > 0 or not self.field_of_view > 0:
             raise ValueError(
                 f"sensor_range and field_of_view must be > 0, got {self.sensor_range!r}, {self.field_of_view!r}"

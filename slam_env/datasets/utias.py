@@ -52,7 +52,9 @@ def _interpolate_poses(gt: np.ndarray, times: np.ndarray) -> np.ndarray:
     return out
 
 
-def load_utias(path: str | Path, robot: int = 1, *, noise: NoiseConfig = UTIAS_NOISE) -> EpisodeLog:
+def load_utias(
+    path: str | Path, robot: int = 1, *, noise: NoiseConfig = UTIAS_NOISE, duration: float | None = None
+) -> EpisodeLog:
     """Load one robot of a MRCLAM dataset folder.
 
     Parameters
@@ -64,6 +66,8 @@ def load_utias(path: str | Path, robot: int = 1, *, noise: NoiseConfig = UTIAS_N
         1 to 5.
     noise : NoiseConfig
         The filters' noise (the log's ``config.noise``); see :data:`UTIAS_NOISE`.
+    duration : float, optional
+        Use only the first ``duration`` seconds of the log.
 
     Returns
     -------
@@ -115,6 +119,10 @@ def load_utias(path: str | Path, robot: int = 1, *, noise: NoiseConfig = UTIAS_N
     def truth(times: np.ndarray) -> np.ndarray:
         return _interpolate_poses(groundtruth, times)
 
+    if duration is not None:
+        if not (isinstance(duration, (int, float)) and np.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+        odometry = odometry[odometry[:, 0] - t0 <= duration]
     odo_times = odometry[:, 0] - t0
     initial = truth(np.array([0.0]))[0]
     if not np.all(np.isfinite(initial)):

@@ -23,7 +23,7 @@ from slam_env.datasets.text import DatasetError, read_table
 from slam_env.datasets.timeline import merge_timeline
 from slam_env.log import EpisodeLog
 
-__all__ = ["VICTORIA_NOISE", "VICTORIA_SENSOR", "VICTORIA_TRUCK", "load_victoria"]
+__all__ = ["VICTORIA_MAX_RANGE", "VICTORIA_NOISE", "VICTORIA_SENSOR", "VICTORIA_TRUCK", "load_victoria"]
 
 #: Filter noise for Victoria Park: tuned against the GPS over the first 2,500 scans (hybrid,
 #: ML association; see the README): per 25 ms dead-reckoning sample, speed 0.5 m/s and
@@ -33,8 +33,14 @@ VICTORIA_NOISE = NoiseConfig(sigma_v=0.5, sigma_g=0.02, sigma_r=1.0, sigma_b=mat
 #: and detections reach about 75 m, but far trees are mostly occluded); used by the existence
 #: counters of estimated association, not to drop detections.
 VICTORIA_SENSOR = SensorConfig(max_range=30.0, field_of_view=math.pi, scan_every=1)
-#: The dataset notes' geometry: L = 2.83 m, H = 0.76 m, laser at a = 0.95 m, b = 0.5 m.
-VICTORIA_TRUCK = {"wheelbase": 2.83, "encoder_offset": 0.76, "laser_x": 0.95, "laser_y": 0.5}
+#: The truck's geometry [m]: wheelbase L = 2.83, encoder offset H = 0.76 (info.txt), and the laser at
+#: L + a = 2.83 + 0.95 = 3.78 ahead of the rear (encoder) axle and b = 0.5 to the side. The dataset's
+#: drawing (car.bmp, which info.txt points to) measures a = 0.95 m from the *front* axle and marks
+#: that point "laser and gps position"; Kim's UFastSLAM code uses 3.78 m too.
+VICTORIA_TRUCK = {"wheelbase": 2.83, "encoder_offset": 0.76, "laser_x": 3.78, "laser_y": 0.5}
+#: The range limit of every published FastSLAM setup on this log [m] (Kim et al. 2008, 2011):
+#: about 29% of the detections lie beyond it (up to 75 m), mostly on far, poorly seen trees.
+VICTORIA_MAX_RANGE = 30.0
 
 _FILES = ("aa3_dr.mat", "aa3_gpsx.mat", "ObservationDistance.txt", "ObservationAngle.txt", "lasersampling.txt")
 
@@ -64,6 +70,8 @@ def load_victoria(
     noise: NoiseConfig = VICTORIA_NOISE,
     truck: dict[str, float] | None = None,
     initial_heading: float = 0.0,
+    max_range: float = VICTORIA_MAX_RANGE,
+    duration: float | None = None,
 ) -> EpisodeLog:
     """Load the Victoria Park log.
 
@@ -75,10 +83,14 @@ def load_victoria(
     noise : NoiseConfig
         The filters' noise (see :data:`VICTORIA_NOISE`).
     truck : dict, optional
-        Overrides of :data:`VICTORIA_TRUCK` (for instance ``{"laser_x": 3.78}``,
-        the value of published UFastSLAM code).
+        Overrides of :data:`VICTORIA_TRUCK` (``wheelbase``, ``encoder_offset``,
+        ``laser_x``, ``laser_y`` [m]).
     initial_heading : float
         Heading of the start pose [rad]; the start is (0, 0) in the estimator's frame.
+    max_range : float
+        Detections beyond this range [m] are dropped (30 m, as published; ``np.inf`` keeps all).
+    duration : float, optional
+        Use only the first ``duration`` seconds of the log.
 
     Returns
     -------
@@ -90,6 +102,13 @@ def load_victoria(
     ------
     FileNotFoundError, DatasetError
     """
+    if not (isinstance(max_range, (int, float)) and max_range > 0):
+        raise ValueError(f"max_range must be a positive distance [m], got {max_range!r}")
+    if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    unknown = sorted(set(truck or {}) - set(VICTORIA_TRUCK))
+    if unknown:
+        raise ValueError(f"truck: unknown parameter(s) {unknown}; expected {sorted(VICTORIA_TRUCK)}")
     folder = Path(path)
     if not folder.is_dir():
         raise FileNotFoundError(f"Victoria Park folder {folder} does not exist")
@@ -110,7 +129,10 @@ def load_victoria(
     odo_times = (dr["time"][order] - t0_ms) / 1000.0
     controls = np.column_stack([dr["speed"][order], dr["steering"][order]])
     scan_times = (laser_times - t0_ms) / 1000.0
-    detected = distance > 0
+    if duration is not None:
+        keep = odo_times <= duration
+        odo_times, controls = odo_times[keep], controls[keep]
+    detected = (distance > 0) & (distance <= max_range)
     ids = [np.full(int(row.sum()), -1, dtype=np.int64) for row in detected]
     ranges = [distance[i, detected[i]] for i in range(len(distance))]
     bearings = [angle[i, detected[i]] - math.pi / 2 for i in range(len(angle))]  # from the laser's right side
@@ -150,6 +172,8 @@ def load_victoria(
             "truth_frame": "other",  # GPS: scored after a rigid alignment only
             "motion_model": "truck",
             "truck": params,
+            "max_range_m": float(max_range),
+            "detections_beyond_range": int(np.sum(distance > max_range)),
             "time_offset_ms": t0_ms,
             "gps_fixes": len(gps_times),
             "gps_gaps_over_5s": int(np.sum(gaps > 5.0)),
