@@ -53,15 +53,22 @@ def truth_jumps(times: np.ndarray, positions: np.ndarray, max_jump: float = MAX_
     """Which true positions (T, 2) at ``times`` (T,) jump from the track of their neighbours (bool, T).
 
     A point is a jump when it lies more than ``max_jump`` [m] from the
-    position interpolated linearly in time between the previous and the next
-    point; the first and last points are never rejected.
+    position interpolated linearly in time between its previous and next
+    kept points. The worst such point is rejected first and the test repeated,
+    so that a jump does not also condemn the neighbours it pulls; the first
+    and last points are never rejected.
     """
     jumps = np.zeros(len(times), dtype=bool)
-    if len(times) < 3:
-        return jumps
-    w = (times[1:-1] - times[:-2]) / (times[2:] - times[:-2])
-    interpolated = positions[:-2] + w[:, None] * (positions[2:] - positions[:-2])
-    jumps[1:-1] = np.linalg.norm(positions[1:-1] - interpolated, axis=1) > max_jump
+    kept = np.arange(len(times))
+    while len(kept) >= 3:
+        t, p = times[kept], positions[kept]
+        w = (t[1:-1] - t[:-2]) / (t[2:] - t[:-2])
+        residual = np.linalg.norm(p[1:-1] - (p[:-2] + w[:, None] * (p[2:] - p[:-2])), axis=1)
+        worst = int(np.argmax(residual))
+        if residual[worst] <= max_jump:
+            break
+        jumps[kept[worst + 1]] = True
+        kept = np.delete(kept, worst + 1)
     return jumps
 
 
@@ -221,6 +228,7 @@ class RunResult:
             "truth_points": float(self.truth_points),
             "truth_rejected": float(self.truth_rejected),
             "landmarks_within_1m": self.landmarks_within_1m,
+            "diverged": float(bool(self.diagnostics.get("diverged", False))),
             "real_time_factor": self.real_time_factor,
         }
 

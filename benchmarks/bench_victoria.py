@@ -16,6 +16,7 @@ benchmarks/results/<name>.json.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -26,14 +27,14 @@ from _results import save_result
 from agents.experiment.options import parse_option
 from agents.experiment.plugins import resolve_agent
 from agents.replay import replay
-from slam_env.datasets import load_victoria
+from slam_env.datasets import VICTORIA_NOISE, load_victoria
 
 DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "victoria_park"
 
 
-def one_run(task: tuple[str, str, int, int, dict, float | None]) -> dict:
-    path, agent, seed, particles, options, duration = task
-    log = load_victoria(path, duration=duration)
+def one_run(task: tuple) -> dict:
+    path, agent, seed, particles, options, duration, loader = task
+    log = load_victoria(path, duration=duration, **loader)
     result = replay(resolve_agent(agent)(log, particles, seed, "ml", options), log)
     m = result.metrics()
     return {
@@ -44,12 +45,14 @@ def one_run(task: tuple[str, str, int, int, dict, float | None]) -> dict:
         "log_duration_s": float(log.times[-1] - log.start_time),
         "scans": log.n_scans,
         "diverged": bool(result.diagnostics.get("diverged", False)),
+        "gate_failure_share_max": result.diagnostics.get("gate_failure_share_max"),
     }
 
 
 def main(agents: list[str], seeds: list[int], options: dict, particles: int, duration: float | None, jobs: int,
-         path: Path = DEFAULT_PATH) -> dict:  # fmt: skip
-    tasks = [(str(path), a, s, particles, options, duration) for a in agents for s in seeds]
+         path: Path = DEFAULT_PATH, loader: dict | None = None) -> dict:  # fmt: skip
+    """``loader``: keyword arguments of :func:`slam_env.datasets.load_victoria` (max_range, truck, noise)."""
+    tasks = [(str(path), a, s, particles, options, duration, loader or {}) for a in agents for s in seeds]
     with ProcessPoolExecutor(jobs) as pool:
         runs = list(pool.map(one_run, tasks))
     summary = {}
@@ -62,7 +65,9 @@ def main(agents: list[str], seeds: list[int], options: dict, particles: int, dur
             "landmarks_mean": float(np.mean([r["landmarks"] for r in runs if r["agent"] == agent])),
             "wall_time_s_mean": float(np.mean([r["wall_time_s"] for r in runs if r["agent"] == agent])),
         }
-    return {"particles": particles, "seeds": seeds, "options": options, "summary": summary, "runs": runs}
+    loader_record = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in (loader or {}).items()}
+    return {"particles": particles, "seeds": seeds, "options": options, "loader": loader_record, "summary": summary,
+            "runs": runs}  # fmt: skip
 
 
 if __name__ == "__main__":
@@ -72,11 +77,16 @@ if __name__ == "__main__":
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--particles", type=int, default=100)
     parser.add_argument("--duration", type=float, default=None, help="use the first S seconds only")
+    parser.add_argument("--max-range", type=float, default=None, help="drop detections beyond M m (30)")
+    parser.add_argument("--log-noise", action="append", default=[], metavar="KEY=VALUE", help="sigma_v/g/r/b")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--path", type=Path, default=DEFAULT_PATH)
     parser.add_argument("--name", default="victoria_park")
     args = parser.parse_args()
+    loader: dict = {} if args.max_range is None else {"max_range": args.max_range}
+    if args.log_noise:
+        loader["noise"] = dataclasses.replace(VICTORIA_NOISE, **dict(parse_option(o) for o in args.log_noise))
     result = main(args.agents, args.seeds, dict(parse_option(o) for o in args.option), args.particles,
-                  args.duration, args.jobs, args.path)  # fmt: skip
+                  args.duration, args.jobs, args.path, loader)  # fmt: skip
     save_result(args.name, result, indent=1)
     print(json.dumps(result["summary"], indent=1))

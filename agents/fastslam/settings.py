@@ -105,6 +105,9 @@ class FastSLAMSettings:
         consecutive scans, more than ``divergence_fraction`` of the
         measurements that had a mapped landmark nearby failed the gates.
     divergence_fraction : float
+        0.75: healthy runs stay below about 0.5 (Victoria Park's dense trees and
+        clutter) and 0.35 (paper41 at high noise with clutter); a sensor turned
+        by 90 degrees mid-run reaches 0.9.
     """
 
     motion_model: MotionModel
@@ -127,7 +130,7 @@ class FastSLAMSettings:
     keep_after: float = math.inf
     report_after: int = 0
     divergence_window: int = 50
-    divergence_fraction: float = 0.5
+    divergence_fraction: float = 0.75
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:

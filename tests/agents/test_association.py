@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import agents
+import slam_env
 from agents.fastslam.drift import RevisitDrift
 from agents.models import BicycleModel, RangeBearingModel
 
@@ -240,3 +241,39 @@ def test_ml_association_converges_on_paper41_with_hidden_ids_and_clutter(seed):
         assert r["landmark_error_final"] < map_bound, (label, r)
         assert r["spurious"] <= spurious_bound, (label, r)
         assert r["landmarks"] >= 41 - 2  # nearly every landmark mapped
+
+
+def test_established_landmarks_are_kept_when_unseen():
+    for keep_after, survives in ((np.inf, False), (3, True)):
+        est = make_ml(n=4, keep_after=keep_after)
+        ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])  # in view, and seen often
+        ps.existence[:, 0] = 3
+        for _ in range(5):  # five scans that see only something far away: the landmark is missed
+            est.update(np.array([-1]), np.array([10.0]), np.array([2.5]))
+        assert bool(ps.exists[:, 0].all()) == survives
+
+
+def test_report_after_leaves_unconfirmed_landmarks_out_of_the_map():
+    est = make_ml(n=4, report_after=2)
+    ps = _planted(est, [[10.0, 0.0], [0.0, 10.0]], [np.eye(2) * 0.01] * 2, [20, 20])
+    ps.existence[:, 0], ps.existence[:, 1] = 5, 1
+    assert len(est.estimate().landmark_ids) == 1
+    assert len(make_ml(n=4).association.map_estimate(ps, ps.weights())[0]) == 2  # report_after=0: all
+
+
+@pytest.mark.slow
+def test_a_run_made_to_diverge_is_flagged():
+    import dataclasses
+    import warnings
+
+    log = slam_env.simulate("paper41", "low", seed=0, hide_ids=True, loops=2)
+    bearings = log.scan_bearings.copy()
+    bearings[log.scan_offsets[log.n_scans // 2] :] += np.radians(90.0)  # the sensor turns on the second lap
+    broken = dataclasses.replace(log, scan_bearings=bearings)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        clean = agents.replay(agents.for_log("hybrid", log, n_particles=20, seed=1, association="ml"), log)
+        diverged = agents.replay(agents.for_log("hybrid", broken, n_particles=20, seed=1, association="ml"), broken)
+    assert not clean.diagnostics["diverged"] and clean.diagnostics["gate_failure_share_max"] < 0.2
+    assert diverged.diagnostics["diverged"] and diverged.diagnostics["diverged_at_scan"] > log.n_scans // 2
+    assert sum("diverged" in str(w.message) for w in caught) == 1

@@ -46,3 +46,30 @@ def test_metrics_names_both_families(paper41_log):
     assert metrics["ate_m"] == result.ate_m and metrics["aligned_map_ospa_m"] == result.aligned_map_ospa_m
     assert metrics["landmarks"] == 41 and metrics["truth_points"] == paper41_log.n_steps
     assert metrics["real_time_factor"] > 1.0
+
+
+def test_a_gps_jump_is_rejected_by_the_documented_rule():
+    from agents.evaluation import MAX_TRUTH_JUMP_M, truth_jumps
+
+    times = np.arange(10.0)
+    track = np.column_stack([3.0 * times, np.zeros(10)])  # 3 m/s along x
+    track += np.random.default_rng(0).normal(scale=0.5, size=track.shape)  # GPS jitter
+    jumped = track.copy()
+    jumped[6] += [0.0, 130.0]  # one fix far off its neighbours
+    assert not truth_jumps(times, track).any()
+    assert np.flatnonzero(truth_jumps(times, jumped)).tolist() == [6]
+    bent = track.copy()
+    bent[4] += [0.0, MAX_TRUTH_JUMP_M - 5.0]  # a large but plausible deviation is kept
+    assert not truth_jumps(times, bent).any()
+
+
+def test_aligned_metrics_leave_the_jump_out(paper41_log):
+    log = _rigidly_moved(paper41_log, 0.3, np.array([5.0, 5.0]))
+    poses = log.true_poses.copy()
+    poses[1000, :2] += 500.0
+    jumped = dataclasses.replace(log, true_poses=poses)
+    trace = record(agents.for_log("fastslam1", log, n_particles=10, seed=0), log)
+    clean, dirty = evaluate(log, trace), evaluate(jumped, trace)
+    assert dirty.truth_rejected == 1 and clean.truth_rejected == 0
+    assert dirty.truth_points == clean.truth_points - 1
+    assert abs(dirty.ate_m - clean.ate_m) < 0.01 and dirty.ate_median_m <= dirty.ate_m * 1.5

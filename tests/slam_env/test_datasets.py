@@ -114,3 +114,25 @@ def test_dataset_log_round_trips_through_npz(utias_excerpt, tmp_path):
     np.testing.assert_array_equal(back.scan_true_ids, log.scan_true_ids)
     np.testing.assert_allclose(back.true_poses, log.true_poses, equal_nan=True)
     assert back.config == log.config
+
+
+def test_victoria_truck_geometry_is_the_drawings():
+    from slam_env.datasets import VICTORIA_TRUCK
+
+    # car.bmp measures a = 0.95 m from the front axle: the laser is L + a ahead of the rear (encoder) axle
+    assert VICTORIA_TRUCK["laser_x"] == pytest.approx(VICTORIA_TRUCK["wheelbase"] + 0.95) == pytest.approx(3.78)
+    assert VICTORIA_TRUCK["laser_y"] == 0.5 and VICTORIA_TRUCK["encoder_offset"] == 0.76
+
+
+def test_victoria_range_limit_and_duration(victoria_excerpt):
+    near = load_victoria(victoria_excerpt, max_range=15.0)  # drops the 20 m detection
+    np.testing.assert_allclose(near.scan_ranges, [10.0, 5.0])
+    assert near.metadata["detections_beyond_range"] == 1 and near.metadata["max_range_m"] == 15.0
+    assert len(load_victoria(victoria_excerpt).scan_ranges) == 3  # 30 m by default keeps all three
+    short = load_victoria(victoria_excerpt, duration=1.2)
+    assert short.times[-1] <= 1.2 and short.n_scans == 2
+    assert load_victoria(victoria_excerpt, truck={"laser_x": 0.95}).metadata["truck"]["laser_x"] == 0.95
+    for bad, match in (({"max_range": 0.0}, "max_range"), ({"duration": -1.0}, "duration"),
+                       ({"truck": {"laser_z": 1.0}}, "laser_z")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            load_victoria(victoria_excerpt, **bad)
