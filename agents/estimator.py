@@ -18,8 +18,9 @@ __all__ = [
     "missing_members",
 ]
 
-#: How an estimator's map is scored: "known" by landmark id, "ml" as a point set (ids mean nothing).
-ASSOCIATION_MODES = ("known", "ml")
+#: The association modes: "known" maps are scored by landmark id; "ml" and "jcbb" (estimated
+#: association: the ids are the estimator's own) as point sets.
+ASSOCIATION_MODES = ("known", "ml", "jcbb")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -70,7 +70,7 @@ def add_estimator_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of the agents: association, particles, seeds and settings overrides."""
     parser.add_argument(
         "--association",
-        choices=["known", "ml"],
+        choices=["known", "ml", "jcbb"],
         default=None,
         help="data association of the built-in agents (default: ml for victoria and --hide-ids, known otherwise)",
     )

@@ -28,10 +28,13 @@ _METRICS = (
     "wall_time_s",
     "landmarks",
     "truth_points",
+    "truth_rejected",
     "real_time_factor",
     "ate_m",
+    "ate_median_m",
     "aligned_landmark_rmse_m",
     "aligned_map_ospa_m",
+    "landmarks_within_1m",
 )
 
 
@@ -58,7 +61,8 @@ def _entry(agent: dict[str, Any]) -> dict[str, Any]:
     for key in _METRICS:
         value = m.get(key)
         if value is not None and value == value:  # NaN: undefined for this log (no truth, no map)
-            out[key] = int(value) if key in ("landmarks", "truth_points") else value
+            out[key] = int(value) if key in ("landmarks", "truth_points", "truth_rejected") else value
+    out["diverged"] = bool(m.get("diverged", 0.0))
     if agent.get("alignment"):
         out["alignment"] = agent["alignment"]
     out["diagnostics"] = agent["diagnostics"]
@@ -96,15 +100,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if any(a["status"] == "ok" for a in record.agents):
         run_trajectory_figure(record, spec.agents, log.scenario, args.out / "trajectory.png")
     print(
-        f"| agent | ATE [m] | landmark RMSE [m] | map OSPA [m] | landmarks | wall time [s] | ({log.scenario}; "
-        "all after the rigid alignment)"
+        f"| agent | ATE [m] | ATE median [m] | landmark RMSE [m] | map OSPA [m] | landmarks | wall time [s] | "
+        f"({log.scenario}; all after the rigid alignment)"
     )
-    print("|---|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for name, m in estimators.items():
         if m["status"] != "ok":
             print(f"| {name} | {m['status']} |")
             continue
-        cells = [m.get(k, float("nan")) for k in ("ate_m", "aligned_landmark_rmse_m", "aligned_map_ospa_m")]
+        cells = [
+            m.get(k, float("nan")) for k in ("ate_m", "ate_median_m", "aligned_landmark_rmse_m", "aligned_map_ospa_m")
+        ]
         print(
             f"| {name} | " + " | ".join(f"{c:.3f}" for c in cells) + f" | {m['landmarks']} | {m['wall_time_s']:.1f} |"
         )

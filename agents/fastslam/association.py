@@ -363,10 +363,16 @@ class _MLScan:
         self.failed = np.zeros(ps.n)  # ... of which failed the gates
 
     def decide(self, k: int) -> Decision:
-        ps = self.ps
-        slots, status, best_log_likelihood, consistent = self.owner.associate(ps, self.z[k], self.matched)
+        slots, status, best_log_likelihood, consistent = self.owner.associate(self.ps, self.z[k], self.matched)
         self.nearby += self.owner.nearby
         self.failed += self.owner.nearby & (status != UPDATE)
+        return self._record(slots, status, best_log_likelihood, consistent)
+
+    def _record(
+        self, slots: np.ndarray, status: np.ndarray, best_log_likelihood: np.ndarray, consistent: np.ndarray
+    ) -> Decision:
+        """The bookkeeping of one measurement's decision: matched, drifting and ambiguous landmarks, weights."""
+        ps = self.ps
         self.matched = _fit_columns(self.matched, ps.capacity)
         update = np.flatnonzero(status == UPDATE)
         if update.size:
@@ -405,8 +411,13 @@ class _MLScan:
         owner.guard.observe(float(w @ self.failed), float(w @ self.nearby), owner.scan)
 
 
-#: association mode -> implementation; a joint-compatibility test would be one more entry.
-ASSOCIATIONS: dict[str, type[KnownAssociation] | type[MaximumLikelihoodAssociation]] = {
-    KnownAssociation.name: KnownAssociation,
-    MaximumLikelihoodAssociation.name: MaximumLikelihoodAssociation,
-}
+#: The association modes: known ids, per-measurement maximum likelihood, joint compatibility (JCBB).
+ASSOCIATIONS = ("known", "ml", "jcbb")
+
+
+def association_type(mode: str) -> type:
+    """The implementation of an association mode (one registry: a new mode is one more entry here)."""
+    from agents.fastslam.jcbb import JointCompatibilityAssociation
+
+    types = {cls.name: cls for cls in (KnownAssociation, MaximumLikelihoodAssociation, JointCompatibilityAssociation)}
+    return types[mode]

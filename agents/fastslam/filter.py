@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from agents.estimator import SLAMEstimate, check_observation
-from agents.fastslam.association import ASSOCIATIONS, LATE, NEW, UPDATE, Association, Decision
+from agents.fastslam.association import LATE, NEW, UPDATE, Association, Decision, association_type
 from agents.fastslam.landmarks import initialise_landmarks, update_landmarks
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
@@ -86,7 +86,7 @@ class FastSLAM:
                 settings.exact_weight,
                 name,
             )
-        self.association: Association = ASSOCIATIONS[settings.association].from_settings(
+        self.association: Association = association_type(settings.association).from_settings(
             settings, self.measurement_model, self.pose_step.keeps_pose_covariance
         )
         if settings.exact_weight and not self.association.supports_exact_weight:

@@ -79,8 +79,8 @@ class FastSLAMSettings:
         the sample) instead of Eq. 9; proposal presets, known association.
     landmark_capacity : int
         Initial landmark slots per particle (grows by doubling).
-    association : {"known", "ml"}
-        Known ids, or per-particle maximum likelihood (ids ignored).
+    association : {"known", "ml", "jcbb"}
+        Known ids, per-particle maximum likelihood, or joint compatibility branch and bound (ids ignored).
     gate_accept, gate_new : float
         ML gates on the squared Mahalanobis distance (chi-square, 2 degrees of
         freedom: 9.21 is 99%, 18.4 is 99.99%): below ``gate_accept`` an update,

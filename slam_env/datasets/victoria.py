@@ -25,10 +25,12 @@ from slam_env.log import EpisodeLog
 
 __all__ = ["VICTORIA_MAX_RANGE", "VICTORIA_NOISE", "VICTORIA_SENSOR", "VICTORIA_TRUCK", "load_victoria"]
 
-#: Filter noise for Victoria Park: tuned against the GPS over the first 2,500 scans (hybrid,
-#: ML association; see the README): per 25 ms dead-reckoning sample, speed 0.5 m/s and
-#: steering 0.02 rad; range 1 m and bearing 3 deg for the tree detections.
-VICTORIA_NOISE = NoiseConfig(sigma_v=0.5, sigma_g=0.02, sigma_r=1.0, sigma_b=math.radians(3.0))
+#: Filter noise for Victoria Park, tuned against the GPS with the laser 3.78 m ahead of the rear axle
+#: and detections within 30 m (whole-log hybrid runs, ML association; benchmarks/bench_victoria.py):
+#: per 25 ms dead-reckoning sample, speed 0.5 m/s and steering 0.02 rad; range 0.5 m and bearing
+#: 1 deg for the tree detections. (With range 1 m and bearing 3 deg, tuned for the wrong laser
+#: position, the whole log ended 19.5 m off; with speed 1 m/s, 12.1 m.)
+VICTORIA_NOISE = NoiseConfig(sigma_v=0.5, sigma_g=0.02, sigma_r=0.5, sigma_b=math.radians(1.0))
 #: Trees are expected to be detected within 30 m in the front half plane (the laser sees 180 deg
 #: and detections reach about 75 m, but far trees are mostly occluded); used by the existence
 #: counters of estimated association, not to drop detections.
