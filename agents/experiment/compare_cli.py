@@ -43,6 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true", help="smoke configuration: 2 runs, 30 particles")
     parser.add_argument("--animate", action="store_true", help="also write a GIF of the first run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--force-resume",
+        action="store_true",
+        help="take over an --out folder whose config.json is unreadable or differs (foreign run files are recomputed)",
+    )
     return parser
 
 
@@ -66,7 +71,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     start = time.perf_counter()
     try:
-        records = run_experiment(spec, args.out, jobs=args.jobs, progress=not args.no_progress)
+        records = run_experiment(
+            spec, args.out, jobs=args.jobs, progress=not args.no_progress, force_resume=args.force_resume
+        )
     except ConfigMismatchError as err:
         parser.error(str(err))
     except KeyboardInterrupt:

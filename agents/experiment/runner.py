@@ -19,7 +19,15 @@ import numpy as np
 
 from agents.experiment.plugins import resolve_agent
 from agents.experiment.spec import ExperimentSpec
-from agents.experiment.store import TaskRecord, check_output_folder, load_records, pending_tasks, write_task
+from agents.experiment.store import (
+    TaskRecord,
+    check_output_folder,
+    load_records,
+    pending_tasks,
+    quarantine_damaged,
+    remove_stale_temporaries,
+    write_task,
+)
 from agents.replay import replay
 
 __all__ = ["run_experiment", "run_task"]
@@ -94,6 +102,7 @@ def run_experiment(
     jobs: int = 1,
     progress: bool = True,
     on_finished: Callable[[Path], None] | None = None,
+    force_resume: bool = False,
 ) -> list[TaskRecord]:
     """Run the missing tasks of ``spec`` into ``out`` and return every finished task.
 
@@ -108,6 +117,9 @@ def run_experiment(
         Show a progress bar with elapsed and remaining time (tqdm, on stderr).
     on_finished : callable, optional
         Called with the path of each task file as it is written.
+    force_resume : bool
+        Take over a folder whose ``config.json`` is unreadable or differs
+        (:func:`agents.experiment.store.check_output_folder`).
 
     Raises
     ------
@@ -119,7 +131,9 @@ def run_experiment(
     out = Path(out)
     for name in spec.agents:
         resolve_agent(name)  # fail before any work
-    check_output_folder(spec, out)
+    check_output_folder(spec, out, force_resume=force_resume)
+    remove_stale_temporaries(out)
+    quarantine_damaged(spec, out)  # damaged or foreign run files are named, moved aside and computed again
     todo = pending_tasks(spec, out)
     bar = _progress(len(todo), progress)
     try:

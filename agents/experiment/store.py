@@ -1,16 +1,25 @@
-"""The run store: one file per finished task, written atomically, read back for resume and reports.
+"""The run store: one file per finished task, written atomically, checked when read back.
 
-``<out>/runs/<group>/seed_<index>.npz`` holds a task's metadata (JSON) and
-arrays; ``<out>/config.json`` the experiment's identity. Running the same
-experiment again reads the finished files and computes only the missing ones;
-an experiment whose identity differs from ``config.json`` is refused.
+``<out>/runs/<group>/seed_<index>.npz`` holds a task's metadata (JSON: the
+experiment's identity, the agents' records and a SHA-256 checksum of
+everything in the file) and its arrays; ``<out>/config.json`` the experiment's
+identity. Running the same experiment again reads the finished files and
+computes only the missing ones. A file that cannot be read, fails its
+checksum (edited or truncated) or belongs to another experiment (copied in) is
+named in a warning, moved to ``<out>/runs/.quarantine/`` and computed again.
+Temporary files a killed run left behind are removed when a run starts. An
+experiment whose identity differs from ``config.json`` is refused.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
+import time
+import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -19,18 +28,30 @@ import numpy as np
 from agents.experiment.spec import ExperimentSpec
 
 __all__ = [
+    "MAX_RUN_FILE_BYTES",
     "ConfigMismatchError",
+    "DamagedRunError",
     "TaskRecord",
     "check_output_folder",
     "load_records",
     "pending_tasks",
+    "quarantine_damaged",
+    "read_task",
+    "remove_stale_temporaries",
     "task_path",
     "write_task",
 ]
 
+#: A run file whose arrays would inflate beyond this [bytes] is refused before it is decompressed.
+MAX_RUN_FILE_BYTES = 2 * 1024**3
+
 
 class ConfigMismatchError(ValueError):
-    """The output folder holds runs of a different experiment."""
+    """The output folder holds runs of a different experiment, or cannot hold any."""
+
+
+class DamagedRunError(ValueError):
+    """A run file that cannot be trusted: unreadable, edited, truncated or from another experiment."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,11 +85,22 @@ def task_path(out: Path, group: str, index: int) -> Path:
     return Path(out) / "runs" / group / f"seed_{index:05d}.npz"
 
 
+def _checksum(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
+    digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode())
+    for key in sorted(arrays):
+        value = np.ascontiguousarray(arrays[key])
+        digest.update(f"{key}:{value.dtype.str}:{value.shape}".encode())
+        digest.update(value.tobytes())
+    return digest.hexdigest()
+
+
 def write_task(
     out: Path, spec: ExperimentSpec, group: str, index: int, agents: list[dict[str, Any]], arrays: dict[str, np.ndarray]
 ) -> Path:
-    """Write one task's file atomically (a temporary file renamed into place)."""
-    meta = {"identity": spec.identity(), "group": group, "index": index, "agents": agents}
+    """Write one task's file atomically (a temporary file renamed into place), with its checksum."""
+    meta: dict[str, Any] = {"identity": spec.identity(), "group": group, "index": index, "agents": agents}
+    arrays = {k: np.asarray(v) for k, v in arrays.items()}
+    meta["checksum"] = _checksum(meta, arrays)
     path = task_path(out, group, index)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
@@ -77,32 +109,103 @@ def write_task(
     return path
 
 
-def read_task(path: Path) -> TaskRecord:
-    """A task file back as a :class:`TaskRecord`."""
-    with np.load(path, allow_pickle=False) as data:
-        meta = json.loads(str(data["meta"]))
-        arrays = {k: data[k] for k in data.files if k != "meta"}
-    return TaskRecord(meta["group"], int(meta["index"]), meta["agents"], arrays)
+def read_task(path: Path, spec: ExperimentSpec | None = None) -> TaskRecord:
+    """A task file back as a :class:`TaskRecord`, checked.
+
+    Raises
+    ------
+    DamagedRunError
+        For a file that is not a readable run file, would inflate beyond
+        :data:`MAX_RUN_FILE_BYTES`, fails its checksum, or (with ``spec``)
+        belongs to another experiment or task; the message names the file.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            inflated = sum(info.file_size for info in archive.infolist())
+        if inflated > MAX_RUN_FILE_BYTES:
+            raise DamagedRunError(f"{path}: would inflate to {inflated} bytes (limit {MAX_RUN_FILE_BYTES})")
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            arrays = {k: data[k] for k in data.files if k != "meta"}
+        checksum = meta.pop("checksum")
+        record = TaskRecord(meta["group"], int(meta["index"]), meta["agents"], arrays)
+    except DamagedRunError:
+        raise
+    except Exception as err:  # zip, npz, JSON and key errors all mean: not a run file we wrote
+        raise DamagedRunError(f"{path}: not a readable run file ({type(err).__name__}: {err})") from None
+    if _checksum(meta, arrays) != checksum:
+        raise DamagedRunError(f"{path}: its contents do not match their checksum (edited or damaged)")
+    if spec is not None:
+        if meta["identity"] != spec.identity():
+            raise DamagedRunError(f"{path}: belongs to another experiment (its config differs from this one's)")
+        if task_path(path.parents[2], record.group, record.index) != path:
+            raise DamagedRunError(f"{path}: holds task ({record.group}, {record.index}), not this file's")
+    return record
 
 
-def check_output_folder(spec: ExperimentSpec, out: Path) -> None:
-    """Refuse an output folder that holds another experiment; record this one's identity."""
+def remove_stale_temporaries(out: Path) -> list[Path]:
+    """Delete the temporary files that an interrupted or killed run left in ``<out>/runs``."""
+    stale = sorted((Path(out) / "runs").glob("*/.*.tmp.npz"))
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale
+
+
+def quarantine_damaged(spec: ExperimentSpec, out: Path) -> list[tuple[Path, str]]:
+    """Move every damaged or foreign run file of ``spec``'s tasks to ``<out>/runs/.quarantine/``.
+
+    Each is named in a ``RuntimeWarning``; the task is then computed again.
+    Returns (where it went, why).
+    """
+    moved = []
+    for group, index in spec.tasks():
+        path = task_path(out, group, index)
+        if not path.exists():
+            continue
+        try:
+            read_task(path, spec)
+        except DamagedRunError as err:
+            target = Path(out) / "runs" / ".quarantine" / f"{group}_{path.stem}.{time.strftime('%Y%m%d-%H%M%S')}.npz"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(path, target)
+            warnings.warn(f"{err}; moved to {target} and computed again", RuntimeWarning, stacklevel=2)
+            moved.append((target, str(err)))
+    return moved
+
+
+def check_output_folder(spec: ExperimentSpec, out: Path, *, force_resume: bool = False) -> None:
+    """Refuse an output folder that holds another experiment or cannot be written; record this one's identity.
+
+    ``force_resume`` takes the folder over: ``config.json`` is rewritten, and
+    run files of the old experiment are quarantined when they are read.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    marker = out / "config.json"
-    identity = spec.identity()
-    if marker.exists():
-        on_disk = json.loads(marker.read_text())
-        if on_disk != identity:
-            differ = sorted(k for k in set(on_disk) | set(identity) if on_disk.get(k) != identity.get(k))
-            raise ConfigMismatchError(
-                f"{out} holds runs of a different experiment (differs in {differ}); "
-                "use another --out folder or delete it"
-            )
-    else:
+    if out.exists() and not out.is_dir():
+        raise ConfigMismatchError(f"--out {out} is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        marker = out / "config.json"
+        identity = spec.identity()
+        if marker.exists() and not force_resume:
+            try:
+                on_disk = json.loads(marker.read_text())
+            except (ValueError, OSError) as err:
+                raise ConfigMismatchError(
+                    f"{marker} is not readable JSON ({err}); use another --out folder, or --force-resume to take "
+                    "this one over (its run files are then checked and recomputed if foreign)"
+                ) from None
+            if on_disk != identity:
+                differ = sorted(k for k in set(on_disk) | set(identity) if on_disk.get(k) != identity.get(k))
+                raise ConfigMismatchError(
+                    f"{out} holds runs of a different experiment (differs in {differ}); use another --out folder, "
+                    "delete it, or --force-resume to take it over"
+                )
+            return
         tmp = marker.with_suffix(".tmp")
         tmp.write_text(json.dumps(identity, indent=1) + "\n")
         os.replace(tmp, marker)
+    except OSError as err:
+        raise ConfigMismatchError(f"--out {out}: cannot write there ({err.strerror or err})") from None
 
 
 def pending_tasks(spec: ExperimentSpec, out: Path) -> list[tuple[str, int]]:
@@ -111,5 +214,5 @@ def pending_tasks(spec: ExperimentSpec, out: Path) -> list[tuple[str, int]]:
 
 
 def load_records(spec: ExperimentSpec, out: str | Path) -> list[TaskRecord]:
-    """Every finished task of ``spec`` in ``out``, in (group, index) order."""
-    return [read_task(task_path(Path(out), g, i)) for g, i in spec.tasks() if task_path(Path(out), g, i).exists()]
+    """Every finished task of ``spec`` in ``out``, in (group, index) order (checked)."""
+    return [read_task(task_path(Path(out), g, i), spec) for g, i in spec.tasks() if task_path(Path(out), g, i).exists()]
