@@ -7,7 +7,7 @@ time-averaged position error, the ratio ML / known of the final error, and the
 divergence guard's flag.
 
 Run: ``python benchmarks/bench_long_runs.py [--loops 10] [--seeds 0 1 2 3 4] [--particles 100] [--jobs 2]``;
-writes benchmarks/results/long_runs.json.
+writes benchmarks/results/<name>.json (long_runs).
 """
 
 from __future__ import annotations
@@ -61,9 +61,10 @@ if __name__ == "__main__":
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--particles", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--name", default="long_runs", help="results file name (long_runs)")
     args = parser.parse_args()
     result = main(args.seeds, args.loops, args.particles, args.jobs)
-    save_result("long_runs", result, indent=1)
+    save_result(args.name, result, indent=1)
     print(json.dumps({k: v for k, v in result.items() if k != "runs"}, indent=1))
     for r in result["runs"]:
         print(r["seed"], {k: round(r[k]["final_position_error_m"], 2) for k in ("known", "ml")}, r["ml"]["diverged"])

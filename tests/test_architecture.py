@@ -50,10 +50,11 @@ def test_association_mode_is_tested_in_one_module():
     pattern = re.compile(r"""(==|!=)\s*["'](known|ml)["']|["'](known|ml)["']\s*(==|!=)""")
     offenders = []
     for path in (ROOT / "agents" / "fastslam").rglob("*.py"):
-        if path.name not in ("association.py", "settings.py") and pattern.search(path.read_text()):
+        if path.name != "settings.py" and pattern.search(path.read_text()):
             offenders.append(path.name)
     assert offenders == []
-    assert pattern.search((ROOT / "agents/fastslam/association.py").read_text()) is None  # it dispatches by class
+    for name in ("association.py", "ml.py", "jcbb.py"):  # they dispatch by class, never by name
+        assert pattern.search((ROOT / "agents/fastslam" / name).read_text()) is None
 
 
 def test_no_module_in_agents_is_over_about_400_lines():

@@ -1,4 +1,5 @@
-"""Data association behind one small interface: known ids, or per-particle maximum likelihood.
+"""Data association behind one small interface, and known ids (ML in :mod:`~agents.fastslam.ml`, JCBB in
+:mod:`~agents.fastslam.jcbb`).
 
 An association is built once per filter and reset per episode. For each scan
 it opens a :class:`ScanAssociation` that decides, measurement by measurement,
@@ -16,16 +17,11 @@ seen earlier in the same scan: updated after its initialisation) and
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any, Protocol
 
 import numpy as np
 
-from agents.fastslam.divergence import DivergenceGuard
-from agents.fastslam.drift import RevisitDrift
-from agents.fastslam.existence import ExistenceCounters
 from agents.fastslam.particles import ParticleSet
-from agents.gwi.gaussian import LOG_2PI, loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 from agents.models import RangeBearingModel
 
 __all__ = [
@@ -37,7 +33,6 @@ __all__ = [
     "Association",
     "Decision",
     "KnownAssociation",
-    "MaximumLikelihoodAssociation",
     "ScanAssociation",
 ]
 
@@ -178,239 +173,6 @@ class _KnownScan:
         pass
 
 
-# --------------------------------------------------------------------------- maximum likelihood
-def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
-    """``mask`` (N, M) widened with False columns to ``capacity`` when the map has grown."""
-    if mask.shape[1] >= capacity:
-        return mask
-    return np.concatenate([mask, np.zeros((mask.shape[0], capacity - mask.shape[1]), dtype=bool)], axis=1)
-
-
-class MaximumLikelihoodAssociation:
-    """Per particle, the maximum-likelihood landmark among those not matched in this scan; ids are ignored.
-
-    Likelihoods and squared Mahalanobis distances use the linearised
-    innovation covariance S = Hs P Hs^T + Hm Sigma Hm^T + R (+ Hs D Hs^T, the
-    revisit drift D of :class:`RevisitDrift`, when it is on). They are
-    linearised whatever the plan: the search scores every candidate landmark of
-    every particle, where a point rule would cost 10-11 times as much. Among the
-    landmarks within ``gate_new``, the one with the largest likelihood
-    N(z; z_hat, S) is chosen; below ``gate_accept`` the measurement updates it,
-    between the gates it is discarded (and weighted by that likelihood, as
-    known association would weight it); with no landmark within ``gate_new`` the
-    measurement starts a new one, weighted like a measurement at the
-    new-landmark gate with covariance R. Each landmark is matched at most once
-    per scan. :class:`ExistenceCounters` remove landmarks that fail to appear.
-
-    Parameters
-    ----------
-    model : RangeBearingModel
-    measurement_noise_cov : ndarray, shape (2, 2)
-    gate_accept, gate_new : float
-        Chi-square gates (2 degrees of freedom: 9.21 is 99%, 18.4 is 99.99%).
-    existence : ExistenceCounters
-    drift : RevisitDrift or None
-        The revisit drift (None: off; the filter turns it off for FastSLAM
-        1.0, whose particles keep no pose covariance to form it from).
-    """
-
-    name = "ml"
-    supports_exact_weight = False
-
-    @classmethod
-    def from_settings(
-        cls, settings: Any, model: RangeBearingModel, keeps_pose_covariance: bool
-    ) -> MaximumLikelihoodAssociation:
-        """The gates, existence counters and (with a pose covariance to form it from) the revisit drift."""
-        drift = RevisitDrift(settings.max_revisit_drift) if settings.revisit_drift and keeps_pose_covariance else None
-        existence = ExistenceCounters(model, settings.sensor_range, settings.field_of_view, settings.keep_after)
-        noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
-        guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction)
-        return cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
-                   settings.report_after)  # fmt: skip
-
-    def __init__(
-        self,
-        model: RangeBearingModel,
-        measurement_noise_cov: np.ndarray,
-        gate_accept: float,
-        gate_new: float,
-        existence: ExistenceCounters,
-        drift: RevisitDrift | None,
-        guard: DivergenceGuard | None = None,
-        report_after: int = 0,
-    ) -> None:
-        self.model, self.measurement_noise_cov = model, measurement_noise_cov
-        self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
-        self.existence, self.drift = existence, drift
-        self.guard = guard or DivergenceGuard()
-        self.report_after = int(report_after)
-        # a measurement that starts (or is discarded from) a landmark is weighted like one at
-        # the new-landmark gate with covariance R: the likelihood of "this is something new"
-        self.new_landmark_log_likelihood = float(
-            -0.5 * self.gate_new - LOG_2PI - 0.5 * math.log(np.linalg.det(measurement_noise_cov))
-        )
-
-    def reset(self) -> None:
-        self.scan = 0
-        self.guard.reset()
-        if self.drift is not None:
-            self.drift.reset()
-
-    def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _MLScan:
-        if len(z):  # scans are counted from 1; an empty one changes nothing
-            self.scan += 1
-        return _MLScan(self, ps, z, predicted_covs)
-
-    def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The most probable particle's map, each landmark averaged over the particles that agree with it
-        (those whose existence counter has reached ``report_after``)."""
-        best = int(np.argmax(weights))
-        slots, means, covs = ps.map_around(best, weights, self.gate_accept)
-        if self.report_after > 0:
-            keep = ps.existence[best, slots] >= self.report_after
-            slots, means, covs = slots[keep], means[keep], covs[keep]
-        return slots, means, covs
-
-    def diagnostics(self) -> dict[str, Any]:
-        return {"unassociated_measurements": 0, **self.guard.diagnostics()}
-
-    # the search, for one measurement against every particle's map
-    def associate(
-        self, ps: ParticleSet, z: np.ndarray, matched: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Slots (N,), status (N,), best log-likelihood (N,) and ``consistent`` (N,) for measurement ``z``.
-
-        ``consistent``: the chosen landmark is within ``gate_accept`` without
-        the revisit drift as well; only such a match restarts its drift.
-        """
-        n = ps.n
-        status = np.full(n, NEW, dtype=np.int8)
-        slots = np.zeros(n, dtype=np.int64)
-        cols = np.flatnonzero(ps.exists.any(axis=0))
-        if cols.size:
-            cols = self._candidate_columns(ps, z, cols)
-        if not cols.size:
-            self.nearby = np.zeros(n, dtype=bool)
-            return slots, status, np.zeros(n), np.ones(n, dtype=bool)
-        self.nearby = ps.exists[:, cols].any(axis=1)  # a mapped landmark lies near the measurement
-        model = self.model
-        mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
-        poses = ps.poses[:, None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):  # empty slots may sit on the pose
-            z_hat = model.predict(poses, mu)
-            hs, hm = model.jacobians(poses, mu)
-            s = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
-            s = s + hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2)  # zero for FastSLAM 1.0
-            s_plain = s
-            if self.drift is not None:
-                s = s + hs @ self.drift.drift(ps, cols, self.scan) @ np.swapaxes(hs, -1, -2)
-            innovation = wrapped_difference(z, z_hat, model.angle_dims)
-            d2, det = mahalanobis_2d(innovation, s)
-            log_likelihood = loglik_from_mahalanobis_2d(d2, det)
-        available = ps.exists[:, cols] & ~matched[:, cols] & (d2 <= self.gate_new) & np.isfinite(log_likelihood)
-        # the largest likelihood, not the smallest distance: a fresh landmark's wide
-        # covariance makes every nearby measurement look close to it, and its larger
-        # determinant is what keeps it from stealing an established landmark's measurements
-        log_likelihood = np.where(available, log_likelihood, -np.inf)
-        best = np.argmax(log_likelihood, axis=1)
-        rows = np.arange(n)
-        found = available[rows, best]
-        d2_best = np.where(found, d2[rows, best], np.inf)
-        slots = cols[best]
-        status[d2_best < self.gate_accept] = UPDATE
-        status[(d2_best >= self.gate_accept) & found] = DISCARD
-        best_log_likelihood = np.where(found, log_likelihood[rows, best], 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):  # rows without a candidate
-            d2_plain = mahalanobis_2d(innovation[rows, best], s_plain[rows, best])[0]
-        return slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept)
-
-    def _candidate_columns(self, ps: ParticleSet, z: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """The landmark slots that some particle holds near the measurement's world position.
-
-        A landmark whose squared Mahalanobis distance is below ``gate_new`` lies
-        within sqrt(gate_new * trace(S)) of the measured point in the plane, with
-        S bounded by R mapped to the plane (sigma_r^2 + r^2 sigma_b^2), the
-        landmark's position covariance and the pose's (position, and heading
-        times r^2; plus the revisit drift when it is on); twice that radius is
-        searched, so the gate, not this window, decides. It keeps the
-        association cost independent of the map's size.
-        """
-        world = self.model.inverse(z, ps.poses)  # (N, 2)
-        mu = ps.landmark_means[:, cols]
-        d2 = np.sum((mu - world[:, None, :]) ** 2, axis=-1)
-        r_cov = self.measurement_noise_cov
-        spread = r_cov[0, 0] + z[0] ** 2 * r_cov[1, 1]
-        spread = spread + np.trace(ps.landmark_covs[:, cols], axis1=-2, axis2=-1)
-        pose_covs = ps.pose_covs
-        spread = spread + (np.trace(pose_covs[:, :2, :2], axis1=-2, axis2=-1) + z[0] ** 2 * pose_covs[:, 2, 2])[:, None]
-        if self.drift is not None:
-            spread = spread + self.drift.spread(ps, cols, z[0], self.scan)
-        near = ps.exists[:, cols] & (d2 < 4.0 * self.gate_new * spread)
-        return cols[near.any(axis=0)]
-
-
-class _MLScan:
-    """One scan under ML association: which landmarks are matched, ambiguous or matched thanks to the drift."""
-
-    def __init__(self, owner: MaximumLikelihoodAssociation, ps: ParticleSet, z: np.ndarray, predicted_covs: np.ndarray):
-        self.owner, self.ps, self.z, self.predicted_covs = owner, ps, z, predicted_covs
-        shape = (ps.n, ps.capacity)
-        self.matched = np.zeros(shape, dtype=bool)  # each landmark once per scan
-        self.ambiguous = np.zeros(shape, dtype=bool)  # a discard's best landmark
-        self.drifting = np.zeros(shape, dtype=bool)  # matched only thanks to the drift
-        self.nearby = np.zeros(ps.n)  # per particle: measurements with a mapped landmark nearby
-        self.failed = np.zeros(ps.n)  # ... of which failed the gates
-
-    def decide(self, k: int) -> Decision:
-        slots, status, best_log_likelihood, consistent = self.owner.associate(self.ps, self.z[k], self.matched)
-        self.nearby += self.owner.nearby
-        self.failed += self.owner.nearby & (status != UPDATE)
-        return self._record(slots, status, best_log_likelihood, consistent)
-
-    def _record(
-        self, slots: np.ndarray, status: np.ndarray, best_log_likelihood: np.ndarray, consistent: np.ndarray
-    ) -> Decision:
-        """The bookkeeping of one measurement's decision: matched, drifting and ambiguous landmarks, weights."""
-        ps = self.ps
-        self.matched = _fit_columns(self.matched, ps.capacity)
-        update = np.flatnonzero(status == UPDATE)
-        if update.size:
-            self.matched[update, slots[update]] = True
-            self.drifting = _fit_columns(self.drifting, ps.capacity)
-            self.drifting[update, slots[update]] = ~consistent[update]
-        new = np.flatnonzero(status == NEW)
-        discard = np.flatnonzero(status == DISCARD)
-        self.ambiguous = _fit_columns(self.ambiguous, ps.capacity)
-        self.ambiguous[discard, slots[discard]] = True
-        terms = np.concatenate(
-            [np.full(new.size, self.owner.new_landmark_log_likelihood), best_log_likelihood[discard]]
-        )
-        return Decision.of(slots, status, np.concatenate([new, discard]), terms)
-
-    def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
-        """Each particle's first free slot (the arrays grow by doubling), marked as matched."""
-        slots = self.ps.free_slots(rows)
-        self.matched = _fit_columns(self.matched, self.ps.capacity)
-        self.matched[rows, slots] = True
-        return slots
-
-    def close(self) -> None:
-        ps, owner = self.ps, self.owner
-        capacity = ps.capacity
-        owner.existence.update(
-            ps,
-            _fit_columns(self.matched, capacity),
-            _fit_columns(self.ambiguous, capacity),
-            _fit_columns(self.drifting, capacity),
-            owner.scan,
-        )
-        if owner.drift is not None:
-            owner.drift.record(ps, self.predicted_covs, owner.scan)
-        w = ps.weights()
-        owner.guard.observe(float(w @ self.failed), float(w @ self.nearby), owner.scan)
-
-
 #: The association modes: known ids, per-measurement maximum likelihood, joint compatibility (JCBB).
 ASSOCIATIONS = ("known", "ml", "jcbb")
 
@@ -418,6 +180,7 @@ ASSOCIATIONS = ("known", "ml", "jcbb")
 def association_type(mode: str) -> type:
     """The implementation of an association mode (one registry: a new mode is one more entry here)."""
     from agents.fastslam.jcbb import JointCompatibilityAssociation
+    from agents.fastslam.ml import MaximumLikelihoodAssociation
 
     types = {cls.name: cls for cls in (KnownAssociation, MaximumLikelihoodAssociation, JointCompatibilityAssociation)}
     return types[mode]

@@ -22,7 +22,7 @@ class DivergenceGuard:
     landmarks with none nearby and does not count.
     """
 
-    def __init__(self, window: int = 50, fraction: float = 0.75) -> None:
+    def __init__(self, window: int = 50, fraction: float = 0.45) -> None:
         self.window, self.fraction = int(window), float(fraction)
         self.reset()
 

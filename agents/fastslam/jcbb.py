@@ -22,7 +22,8 @@ import dataclasses
 import numpy as np
 from scipy.stats import chi2
 
-from agents.fastslam.association import DISCARD, NEW, UPDATE, Decision, MaximumLikelihoodAssociation, _MLScan
+from agents.fastslam.association import DISCARD, NEW, UPDATE, Decision
+from agents.fastslam.ml import MaximumLikelihoodAssociation, _MLScan
 from agents.fastslam.particles import ParticleSet
 from agents.gwi.gaussian import loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 

@@ -105,9 +105,11 @@ class FastSLAMSettings:
         consecutive scans, more than ``divergence_fraction`` of the
         measurements that had a mapped landmark nearby failed the gates.
     divergence_fraction : float
-        0.75: healthy runs stay below about 0.5 (Victoria Park's dense trees and
-        clutter) and 0.35 (paper41 at high noise with clutter); a sensor turned
-        by 90 degrees mid-run reaches 0.9.
+        0.45, from measured shares: healthy runs stayed at or below 0.37
+        (Victoria Park, whole log) and 0.34 (paper41, high noise, clutter); the
+        two ML runs of ``benchmarks/bench_long_runs.py`` that drift 48-60 m over
+        10 laps reach 0.47 and 0.51; a sensor turned by 90 degrees mid-run, 0.9.
+        A heuristic with a narrow margin: read the flag as a warning.
     """
 
     motion_model: MotionModel
@@ -130,7 +132,7 @@ class FastSLAMSettings:
     keep_after: float = math.inf
     report_after: int = 0
     divergence_window: int = 50
-    divergence_fraction: float = 0.75
+    divergence_fraction: float = 0.45
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:

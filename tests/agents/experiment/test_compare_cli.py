@@ -218,6 +218,9 @@ def test_failing_agent_is_recorded_and_others_go_on(tmp_path, tiny_scenario, plu
         (["--agents", "no_such_module:Thing"], "could not be loaded"),
         (["--scenario", "nowhere.json"], "nowhere"),
         (["--jobs", "0"], "jobs"),
+        (["--seed", "-1"], "seed must be an integer >= 0"),
+        (["--noise", "low", "low"], "listed twice"),
+        (["--option", "revisit_drift=no"], "revisit_drift must be True or False"),
     ],
 )
 def test_bad_options_exit_2_before_any_work(tmp_path, plugin_module, capsys, args, message):
