@@ -7,7 +7,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from agents.experiment.plugins import BASELINES, _probe_log, resolve_agent
+from agents.experiment.plugins import BASELINES, probe_log, resolve_agent
 from agents.experiment.spec import DatasetLogs, ExperimentSpec, SimulatedLogs
 from agents.fastslam import PRESETS, FastSLAMSettings, for_log
 from agents.fastslam.presets import plan_options
@@ -161,7 +161,7 @@ def _pairs(texts: Sequence[str], flag: str, valid: Sequence[str]) -> tuple[tuple
 
 def _check_agents(spec: ExperimentSpec) -> None:
     """Every agent resolves and every built-in one accepts the options (tried on a tiny log)."""
-    probe = _probe_log()
+    probe = probe_log()
     options = dict(spec.options)
     presets = [name for name in spec.agents if name in PRESETS]
     for name in spec.agents:

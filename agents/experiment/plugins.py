@@ -31,7 +31,7 @@ from agents.estimator import Estimator, missing_members
 from agents.fastslam import PRESETS, for_log, settings_for
 from agents.models import motion_model_for
 
-__all__ = ["BASELINES", "AgentFactory", "AgentSpecError", "resolve_agent"]
+__all__ = ["BASELINES", "AgentFactory", "AgentSpecError", "probe_log", "resolve_agent"]
 
 #: Baselines by name: a factory of (log) -> Estimator.
 BASELINES: Mapping[str, Callable[[slam_env.EpisodeLog], Estimator]] = {
@@ -147,7 +147,7 @@ def resolve_agent(spec: str) -> AgentFactory:
         accepted = frozenset()
     factory = AgentFactory(spec, "plugin", target, accepted, _source_hash(module))
     try:
-        probe = factory(_probe_log(), 1, 0)
+        probe = factory(probe_log(), 1, 0)
     except Exception as err:
         raise AgentSpecError(f"agent {spec!r} could not be built: {type(err).__name__}: {err}") from None
     if not isinstance(probe, Estimator):
@@ -155,7 +155,7 @@ def resolve_agent(spec: str) -> AgentFactory:
     return factory
 
 
-def _probe_log() -> slam_env.EpisodeLog:
+def probe_log() -> slam_env.EpisodeLog:
     """A one-step log with the default world, for trying a plug-in's constructor."""
     config = slam_env.EnvConfig()
     return slam_env.EpisodeLog(

@@ -252,10 +252,21 @@ class ExperimentSpec:
 
     def identity(self) -> dict[str, Any]:
         """Everything a finished run depends on (more seeds or robots extend an experiment, the rest may not change)."""
+        from importlib.metadata import PackageNotFoundError, version
+
+        from agents.experiment.plugins import resolve_agent
+
         logs = self.logs.identity()
         logs.pop("robots", None)
+        try:
+            code_version = version("fastslam-gwi")
+        except PackageNotFoundError:  # running from a source tree that was not installed
+            code_version = "unknown"
+        plugins = {name: resolve_agent(name).source_sha256 for name in self.agents if ":" in name}
         return {
             "format": FORMAT,
+            "code_version": code_version,
+            "plugin_sources": plugins,
             **logs,
             "particles": self.particles,
             "agents": list(self.agents),

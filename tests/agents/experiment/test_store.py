@@ -117,3 +117,25 @@ def test_out_that_cannot_be_a_folder_exits_2(tmp_path, tiny_scenario, capsys, wh
     with pytest.raises(SystemExit) as exit_info:
         main([*args, "--out", str(out), "--no-progress", "--jobs", "1"])
     assert exit_info.value.code == 2 and "--out" in capsys.readouterr().err
+
+
+def test_an_edited_plugin_is_a_different_experiment(tmp_path, tiny_scenario, capsys):
+    import agents.experiment.plugins as plugins
+
+    plugin = tmp_path / "edited_plugin.py"
+    source = (
+        "from agents import DeadReckoning\nfrom agents.models import motion_model_for\n\n\n"
+        "def Plugin(log):\n"
+        "    return DeadReckoning(motion_model_for(log.metadata, log.config.wheelbase), log.config.dt)\n"
+    )
+    plugin.write_text(source)
+    args = ["--scenario", tiny_scenario, "--runs", "1", "--particles", "5", "--noise", "low", "--jobs", "1"]
+    args += ["--agents", f"{plugin}:Plugin", "--out", str(tmp_path / "out"), "--no-progress"]
+    assert main(args) == 0
+    config = json.loads((tmp_path / "out" / "config.json").read_text())
+    assert config["plugin_sources"][f"{plugin}:Plugin"] and config["code_version"]
+    plugin.write_text(source + "# changed\n")
+    plugins._MODULES.clear()  # a new command would import the edited file
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    assert exit_info.value.code == 2 and "plugin_sources" in capsys.readouterr().err
