@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S
 from agents.experiment.options import add_estimator_arguments, add_log_arguments, agent_names, spec_from_arguments
 from agents.experiment.plugins import AgentSpecError
 from agents.experiment.runner import run_experiment
@@ -21,6 +23,10 @@ from agents.experiment.spec import DEFAULT_AGENTS
 from agents.experiment.store import ConfigMismatchError
 
 QUICK = {"runs": 2, "particles": 30}
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,6 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--animate", action="store_true", help="also write a GIF of the first run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
+        "--run-timeout",
+        type=float,
+        default=DEFAULT_RUN_TIMEOUT_S,
+        help=f"seconds one run may take before it is stopped and recorded as failed ({DEFAULT_RUN_TIMEOUT_S:g})",
+    )
+    parser.add_argument(
         "--force-resume",
         action="store_true",
         help="take over an --out folder whose config.json is unreadable or differs (foreign run files are recomputed)",
@@ -62,6 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     first = args.seed if args.seed is not None else (1 if args.dataset == "utias" else 0)
     if args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
+    if not args.run_timeout > 0:
+        parser.error(f"--run-timeout must be a positive number of seconds, got {args.run_timeout}")
     try:
         spec = spec_from_arguments(args, args.agents, noise=args.noise, runs=runs, first=first, particles=particles)
     except (ValueError, TypeError, FileNotFoundError, AgentSpecError) as err:
@@ -70,15 +84,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     from agents.experiment.report import summary_table, write_outputs
 
     start = time.perf_counter()
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM stops the experiment as Ctrl-C does
     try:
         records = run_experiment(
-            spec, args.out, jobs=args.jobs, progress=not args.no_progress, force_resume=args.force_resume
+            spec,
+            args.out,
+            jobs=args.jobs,
+            progress=not args.no_progress,
+            force_resume=args.force_resume,
+            run_timeout=args.run_timeout,
         )
     except ConfigMismatchError as err:
         parser.error(str(err))
     except KeyboardInterrupt:
         print("\ninterrupted: finished runs are kept; run the same command again to resume", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     summary = write_outputs(spec, records, args.out)
     if args.animate:
         from agents.experiment.animate import animate_run

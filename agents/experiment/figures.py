@@ -50,7 +50,8 @@ def _error_figure(spec: ExperimentSpec, records: list[TaskRecord], noise: str, k
     ax.set_ylabel(f"{label} [m]")
     ax.set_title(f"{label}, {noise} noise: mean over runs with 95% band")
     ax.grid(alpha=0.3)
-    ax.legend()
+    if ax.get_legend_handles_labels()[0]:  # nothing to label when every run of this noise failed
+        ax.legend()
     fig.tight_layout()
     return fig
 

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import sys
 import traceback
-from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S, LocalProcesses
 from agents.experiment.plugins import resolve_agent
 from agents.experiment.spec import ExperimentSpec
 from agents.experiment.store import (
@@ -30,7 +30,7 @@ from agents.experiment.store import (
 )
 from agents.replay import replay
 
-__all__ = ["run_experiment", "run_task"]
+__all__ = ["record_failure", "run_experiment", "run_task"]
 
 
 def _diagnostics(diag: dict[str, Any]) -> dict[str, Any]:
@@ -95,6 +95,17 @@ def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
     return write_task(Path(out), spec, group, index, records, arrays)
 
 
+def record_failure(spec: ExperimentSpec, group: str, index: int, out: Path, reason: str) -> Path:
+    """Store a task whose worker failed as a whole: every agent's status is the reason."""
+    try:
+        log = spec.logs.load(group, index)
+        arrays = {"times": log.times, "true_poses": log.true_poses, "true_landmarks": log.true_landmarks}
+    except Exception:  # the log itself was the trouble: keep the record, without arrays
+        arrays = {"times": np.zeros(0), "true_poses": np.zeros((0, 3)), "true_landmarks": np.zeros((0, 2))}
+    records = [{"agent": name, "status": f"error: {reason}", "metrics": {}, "diagnostics": {}} for name in spec.agents]
+    return write_task(Path(out), spec, group, index, records, arrays)
+
+
 def run_experiment(
     spec: ExperimentSpec,
     out: str | Path,
@@ -103,6 +114,7 @@ def run_experiment(
     progress: bool = True,
     on_finished: Callable[[Path], None] | None = None,
     force_resume: bool = False,
+    run_timeout: float = DEFAULT_RUN_TIMEOUT_S,
 ) -> list[TaskRecord]:
     """Run the missing tasks of ``spec`` into ``out`` and return every finished task.
 
@@ -112,7 +124,7 @@ def run_experiment(
     out : path
         Output folder.
     jobs : int
-        Worker processes (1 runs in this process).
+        Tasks at once, each in its own worker process (:class:`LocalProcesses`).
     progress : bool
         Show a progress bar with elapsed and remaining time (tqdm, on stderr).
     on_finished : callable, optional
@@ -120,6 +132,8 @@ def run_experiment(
     force_resume : bool
         Take over a folder whose ``config.json`` is unreadable or differs
         (:func:`agents.experiment.store.check_output_folder`).
+    run_timeout : float
+        Seconds one task may take; a task past it is stopped and recorded as failed.
 
     Raises
     ------
@@ -137,29 +151,13 @@ def run_experiment(
     todo = pending_tasks(spec, out)
     bar = _progress(len(todo), progress)
     try:
-        for path in _execute(spec, out, todo, jobs):
+        for path in LocalProcesses(jobs, run_timeout).run(run_task, record_failure, spec, out, todo):
             bar.update(1)
             if on_finished is not None:
                 on_finished(path)
     finally:
         bar.close()
     return load_records(spec, out)
-
-
-def _execute(spec: ExperimentSpec, out: Path, todo: list[tuple[str, int]], jobs: int) -> Iterable[Path]:
-    if jobs <= 1 or len(todo) <= 1:
-        for group, index in todo:
-            yield run_task(spec, group, index, out)
-        return
-    pool = ProcessPoolExecutor(max_workers=jobs)
-    try:
-        futures = [pool.submit(run_task, spec, group, index, out) for group, index in todo]
-        for future in as_completed(futures):
-            yield future.result()
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)  # finished runs are already on disk
-        raise
-    pool.shutdown()
 
 
 class _NoBar:

@@ -1,0 +1,166 @@
+"""Isolation and interruption: a run that dies, hangs or is interrupted never takes the experiment with it."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from agents.experiment.compare_cli import main
+
+PLUGIN = """
+import os
+import time
+
+from agents import DeadReckoning
+from agents.models import motion_model_for
+
+
+class _Base(DeadReckoning):
+    def __init__(self, log):
+        super().__init__(motion_model_for(log.metadata, log.config.wheelbase), log.config.dt)
+
+
+class Exiting(_Base):
+    def __init__(self, log):
+        super().__init__(log)
+        self.fatal = log.metadata.get("seed") == 1  # only the run of seed 1 dies
+
+    def observe(self, obs):
+        if self.fatal and len(self._path) > 20:
+            os._exit(7)  # takes its whole process down
+        super().observe(obs)
+
+
+class Hanging(_Base):
+    def observe(self, obs):
+        if len(self._path) > 20:
+            time.sleep(3600)
+        super().observe(obs)
+
+
+class Slow(_Base):
+    def observe(self, obs):
+        time.sleep(float(os.environ.get("SLOW_STEP_S", "0.002")))
+        super().observe(obs)
+"""
+
+
+@pytest.fixture
+def plugin(tmp_path) -> Path:
+    path = tmp_path / "faulty.py"
+    path.write_text(PLUGIN)
+    return path
+
+
+def _args(scenario: str, out: Path, *agents: str, runs: int = 2, jobs: int = 1) -> list[str]:
+    return ["--scenario", scenario, "--runs", str(runs), "--particles", "5", "--noise", "low", "--jobs", str(jobs),
+            "--out", str(out), "--no-progress", "--agents", *agents]  # fmt: skip
+
+
+def _status(out: Path) -> dict[tuple[str, str], str]:
+    return {(r["agent"], r["seed"]): r["status"] for r in csv.DictReader((out / "runs.csv").open())}
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_worker_that_exits_is_recorded_and_the_rest_go_on(tmp_path, tiny_scenario, plugin, jobs):
+    out = tmp_path / "out"
+    code = main([*_args(tiny_scenario, out, f"{plugin}:Exiting", "fastslam1", runs=3, jobs=jobs)])
+    assert code == 1
+    status = _status(out)
+    assert status[f"{plugin}:Exiting", "1"] == "error: the worker exited with code 7"
+    assert status["fastslam1", "1"] == "error: the worker exited with code 7"  # the run's process died
+    assert {status[a, s] for a in (f"{plugin}:Exiting", "fastslam1") for s in ("0", "2")} == {"ok"}
+
+
+def test_a_hanging_run_times_out(tmp_path, tiny_scenario, plugin):
+    out = tmp_path / "out"
+    start = time.monotonic()
+    code = main([*_args(tiny_scenario, out, f"{plugin}:Hanging", runs=2, jobs=2), "--run-timeout", "2"])
+    assert code == 1 and time.monotonic() - start < 30
+    assert set(_status(out).values()) == {"error: timed out after 2 s (--run-timeout)"}
+
+
+def _children(pid: int) -> set[int]:
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    found.add(int(entry.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _start(tmp_path: Path, scenario: str, plugin: Path, out: Path) -> subprocess.Popen:
+    env = {**os.environ, "SLOW_STEP_S": "0.004"}  # about 4 s per run of the tiny scenario
+    command = [sys.executable, "-m", "agents", *_args(scenario, out, "fastslam1", f"{plugin}:Slow", runs=6, jobs=2)]
+    return subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
+def test_interruption_stops_promptly_keeps_what_finished_and_resumes(tmp_path, tiny_scenario, plugin, how):
+    out = tmp_path / "out"
+    process = _start(tmp_path, tiny_scenario, plugin, out)
+    deadline = time.monotonic() + 120
+    while not list((out / "runs" / "low").glob("seed_*.npz")) and time.monotonic() < deadline:
+        time.sleep(0.2)  # until the first run has finished
+    workers = _children(process.pid)
+    assert workers  # runs are under way
+    sent = time.monotonic()
+    process.send_signal(how)
+    assert process.wait(timeout=10) == 130
+    assert time.monotonic() - sent < 5
+    time.sleep(0.5)
+    assert not any(_alive(w) for w in workers)
+    finished = len(list((out / "runs" / "low").glob("seed_*.npz")))
+    assert 1 <= finished < 6
+    # the same command resumes and ends with the summary an uninterrupted run gives
+    env = {**os.environ, "SLOW_STEP_S": "0.0"}
+    for folder in (out, tmp_path / "uninterrupted"):
+        args = _args(tiny_scenario, folder, "fastslam1", f"{plugin}:Slow", runs=6, jobs=2)
+        subprocess.run([sys.executable, "-m", "agents", *args], cwd=tmp_path, env=env, check=True, capture_output=True)
+
+    def summary(folder: Path) -> dict:
+        data = json.loads((folder / "summary.json").read_text())
+        for block in data["noise"].values():
+            for stats in block["agents"].values():
+                stats.pop("wall_time_s_mean")
+        return data
+
+    assert summary(out) == summary(tmp_path / "uninterrupted")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc and uses PR_SET_PDEATHSIG")
+def test_workers_die_with_a_killed_parent(tmp_path, tiny_scenario, plugin):
+    out = tmp_path / "out"
+    process = _start(tmp_path, tiny_scenario, plugin, out)
+    deadline = time.monotonic() + 120
+    workers: set[int] = set()
+    while not workers and time.monotonic() < deadline:
+        time.sleep(0.2)
+        workers = _children(process.pid)
+    assert workers
+    process.kill()
+    process.wait(timeout=10)
+    time.sleep(3)
+    assert not any(_alive(w) for w in workers)
