@@ -156,6 +156,8 @@ def check_observation(obs: Mapping[str, Any]) -> tuple[np.ndarray, float | None,
     ids = np.asarray(obs["landmark_ids"])[sel]
     if not (np.all(np.isfinite(ranges)) and np.all(np.isfinite(bearings))):
         raise ValueError("obs['ranges'] and obs['bearings'] must be finite in the masked slots")
+    if np.any(ranges < 0):
+        raise ValueError("obs['ranges'] must be >= 0 [m] in the masked slots")
     if not np.issubdtype(ids.dtype, np.integer):
         raise ValueError(f"obs['landmark_ids'] must be integers, got dtype {ids.dtype}")
     return control, dt, (ids.astype(np.int64), ranges, bearings)

@@ -160,6 +160,11 @@ class SensorConfig(_Config):
             raise TypeError(f"SensorConfig.clutter_slots must be an int, got {self.clutter_slots!r}")
         if self.clutter_slots < 0:
             raise ValueError(f"SensorConfig.clutter_slots must be >= 0, got {self.clutter_slots!r}")
+        if self.clutter_rate > self.clutter_slots / 2:  # the Poisson count would be cut at the slots, silently
+            raise ValueError(
+                f"SensorConfig.clutter_rate {self.clutter_rate!r} needs more than clutter_slots={self.clutter_slots} "
+                "slots (at most half the slots on average): raise clutter_slots"
+            )
         self._check("max_range", positive=True)
         self._check("field_of_view", positive=True)
         if self.field_of_view > 2 * math.pi:

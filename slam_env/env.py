@@ -18,7 +18,11 @@ from slam_env.scenario import Scenario, load_scenario
 from slam_env.sensor import corrupt_scan, observe_landmarks
 from slam_env.vehicle import PymunkCar, add_walls
 
-__all__ = ["LandmarkSLAMEnv"]
+__all__ = ["MAX_EPISODE_STEPS", "LandmarkSLAMEnv"]
+
+#: The longest episode the env accepts [steps]: 10^7 steps of 25 ms are about 69 simulated hours. A
+#: route that would need more (zero speed, a tiny dt, a waypoint far away) is refused before it starts.
+MAX_EPISODE_STEPS = 10_000_000
 
 
 class LandmarkSLAMEnv(gym.Env):
@@ -103,7 +107,9 @@ class LandmarkSLAMEnv(gym.Env):
     - ``vehicle``, ``sensor``: :class:`VehicleConfig`, :class:`SensorConfig` or
       mappings of their fields.
     - ``dt``: control period [s] (0.025).
-    - ``max_episode_steps``: step budget before truncation (None: automatic).
+    - ``max_episode_steps``: step budget before truncation (None: automatic, three times the
+      route's nominal steps plus 1,000); at most ``MAX_EPISODE_STEPS`` (10^7), and a route whose
+      automatic budget exceeds it is refused with a ``ValueError`` before anything runs.
     - ``hide_ids``: fill ``landmark_ids`` with -1 (unknown data association).
       Missed and false detections are ``sensor`` settings
       (``detection_probability``, ``clutter_rate``, ``clutter_slots``): false
@@ -141,6 +147,8 @@ class LandmarkSLAMEnv(gym.Env):
             sensor=SensorConfig.coerce(sensor, "sensor"),
             noise=resolve_noise(noise),
         )
+        if not isinstance(hide_ids, (bool, np.bool_)):
+            raise TypeError(f"hide_ids must be True or False, got {hide_ids!r}")
         self.hide_ids = bool(hide_ids)
         self._route = Route(self.scenario.waypoints, loops)
         self.loops = self._route.loops
@@ -150,11 +158,22 @@ class LandmarkSLAMEnv(gym.Env):
         self.render_size = int(render_size)
         if max_episode_steps is None:
             nominal = self.scenario.route_length(self.loops) / max(self.config.vehicle.speed * dt, 1e-9)
+            if not math.isfinite(nominal):
+                raise ValueError(
+                    f"the route's length ({self.scenario.route_length(self.loops)!r} m) is not finite: "
+                    "check the waypoints"
+                )
             max_episode_steps = math.ceil(3 * nominal) + 1000
+            if max_episode_steps > MAX_EPISODE_STEPS:
+                raise ValueError(
+                    f"the route ({self.scenario.route_length(self.loops):.6g} m over {self.loops} loop(s)) at "
+                    f"{self.config.vehicle.speed!r} m/s with dt {dt!r} s needs {max_episode_steps:.3g} steps, over the "
+                    f"limit of {MAX_EPISODE_STEPS:,}: check vehicle speed, dt and the waypoints"
+                )
         if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)):
             raise TypeError(f"max_episode_steps must be an int, got {max_episode_steps!r}")
-        if max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps!r}")
+        if not 1 <= max_episode_steps <= MAX_EPISODE_STEPS:
+            raise ValueError(f"max_episode_steps must be in [1, {MAX_EPISODE_STEPS:,}], got {max_episode_steps!r}")
         self.max_episode_steps = int(max_episode_steps)
 
         vc = self.config.vehicle
@@ -246,6 +265,9 @@ class LandmarkSLAMEnv(gym.Env):
         return obs, 0.0, terminated, truncated, info
 
     def _check_action(self, action: Any) -> tuple[float, float]:
+        kind = "U" if isinstance(action, (str, bytes)) else np.asarray(action).dtype.kind
+        if kind in "bcUS":  # booleans, complex numbers and text are not converted silently
+            raise ValueError(f"action must be real numeric values (speed, steering), got {action!r}")
         try:
             arr = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError):

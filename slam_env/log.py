@@ -23,7 +23,10 @@ import numpy as np
 from slam_env.config import EnvConfig, NoiseConfig
 from slam_env.scenario import Scenario
 
-__all__ = ["EpisodeLog", "simulate"]
+__all__ = ["MAX_LOG_BYTES", "EpisodeLog", "simulate"]
+
+#: The largest an ``.npz`` log may inflate to when loaded [bytes] (checked before decompressing).
+MAX_LOG_BYTES = 2 * 1024**3
 
 _ARRAY_FIELDS = (
     "times",
@@ -101,6 +104,13 @@ class EpisodeLog:
     def __post_init__(self) -> None:
         if self.scan_true_ids is None:
             self.scan_true_ids = np.asarray(self.scan_ids).copy()
+        for name in _ARRAY_FIELDS:
+            value = np.asarray(getattr(self, name))
+            if value.ndim == 0 or value.dtype.kind not in "biuf":
+                raise ValueError(
+                    f"EpisodeLog.{name} must be a numeric array, got {value.dtype} with shape {value.shape}"
+                )
+            setattr(self, name, value)
         t = len(self.times)
         checks = {
             "times": (t,),
@@ -122,6 +132,20 @@ class EpisodeLog:
             raise ValueError("EpisodeLog.scan_offsets must be non-decreasing")
         if len(self.scan_steps) and (self.scan_steps.min() < 0 or self.scan_steps.max() >= t):
             raise ValueError(f"EpisodeLog.scan_steps must lie in [0, {t})")
+        for name in ("scan_steps", "scan_offsets", "scan_ids", "scan_true_ids"):
+            if not np.issubdtype(np.asarray(getattr(self, name)).dtype, np.integer):
+                raise ValueError(
+                    f"EpisodeLog.{name} must be integers, got dtype {np.asarray(getattr(self, name)).dtype}"
+                )
+        if np.any(np.diff(self.scan_steps) <= 0):
+            raise ValueError("EpisodeLog.scan_steps must be strictly increasing (one scan per step at most)")
+        for name in ("times", "odometry", "initial_pose", "scan_bearings"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"EpisodeLog.{name} must be finite")
+        if not (np.all(np.isfinite(self.scan_ranges)) and np.all(np.asarray(self.scan_ranges) >= 0)):
+            raise ValueError("EpisodeLog.scan_ranges must be finite and >= 0 [m]")
+        if t and (not np.isfinite(self.start_time) or np.any(np.diff(self.times, prepend=self.start_time) < 0)):
+            raise ValueError("EpisodeLog.times must be non-decreasing from start_time")
 
     # ----------------------------------------------------------------- views
     @property
@@ -207,8 +231,18 @@ class EpisodeLog:
 
     @classmethod
     def load(cls, path: str | Path) -> EpisodeLog:
-        """Read a log written by :meth:`save`."""
+        """Read a log written by :meth:`save` (checked: its arrays must inflate to at most
+        :data:`MAX_LOG_BYTES` and satisfy the class's invariants)."""
+        import zipfile
+
         path = Path(path)
+        try:
+            with zipfile.ZipFile(path) as archive:
+                inflated = sum(info.file_size for info in archive.infolist())
+        except (OSError, zipfile.BadZipFile) as err:
+            raise ValueError(f"{path}: not an EpisodeLog file ({err})") from None
+        if inflated > MAX_LOG_BYTES:
+            raise ValueError(f"{path}: its arrays would inflate to {inflated:,} bytes, over {MAX_LOG_BYTES:,}")
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in (*_ARRAY_FIELDS, "header") if k not in data and k != "scan_true_ids"]
             if missing:

@@ -113,6 +113,10 @@ class Scenario:
             raise ValueError(f"{source}: {err}") from None
 
 
+#: The largest scenario file read [bytes].
+MAX_SCENARIO_BYTES = 10 * 1024**2
+
+
 def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
     """Load a built-in scenario by name, or a JSON scenario file by path.
 
@@ -146,8 +150,14 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
         )
     if not path.exists():
         raise FileNotFoundError(f"scenario file {path} does not exist")
+    if not path.is_file():
+        raise ValueError(f"scenario {path} is not a file (a folder?)")
+    if path.stat().st_size > MAX_SCENARIO_BYTES:
+        raise ValueError(f"scenario file {path} is over {MAX_SCENARIO_BYTES:,} bytes")
     try:
         data = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"{path}: not valid JSON ({err})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: JSON nested too deeply to be a scenario") from None
     return Scenario.from_dict(data, source=str(path))

@@ -24,6 +24,8 @@ __all__ = ["DEFAULT_AGENTS", "DatasetLogs", "ExperimentSpec", "SimulatedLogs", "
 DEFAULT_AGENTS = ("fastslam2", "ufastslam", "hybrid")
 FORMAT = "agents.experiment/2"
 DATASETS = ("utias", "victoria")
+#: Bounds on an experiment's size: 10^5 seeds per noise level, 10^3 laps per run.
+MAX_RUNS, MAX_LOOPS = 100_000, 1_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +74,11 @@ class SimulatedLogs:
             raise TypeError(f"hide_ids must be True or False, got {self.hide_ids!r}")
         if not (np.isfinite(self.clutter_rate) and self.clutter_rate >= 0):
             raise ValueError(f"clutter_rate must be a finite number >= 0, got {self.clutter_rate!r}")
+        slam_env.SensorConfig(clutter_rate=self.clutter_rate)  # within the observation's clutter slots
+        if self.runs > MAX_RUNS or self.loops > MAX_LOOPS:
+            raise ValueError(
+                f"runs must be <= {MAX_RUNS:,} and loops <= {MAX_LOOPS:,}, got {self.runs} and {self.loops}"
+            )
         slam_env.load_scenario(self.scenario)
 
     @property

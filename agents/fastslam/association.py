@@ -28,6 +28,7 @@ __all__ = [
     "ASSOCIATIONS",
     "DISCARD",
     "LATE",
+    "MAX_LANDMARK_ID",
     "NEW",
     "UPDATE",
     "Association",
@@ -37,6 +38,8 @@ __all__ = [
 ]
 
 UPDATE, NEW, LATE, DISCARD = 0, 1, 2, 3
+#: The largest landmark id known association accepts (every particle holds a slot per id up to it).
+MAX_LANDMARK_ID = 100_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,6 +138,10 @@ class KnownAssociation:
     def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _KnownScan:
         if np.any(ids < -1):
             raise ValueError("landmark_ids must be >= 0, or -1 for an unassociated measurement")
+        if np.any(ids > MAX_LANDMARK_ID):
+            raise ValueError(
+                f"landmark_ids must be <= {MAX_LANDMARK_ID:,} (the map holds a slot per id), got {ids.max()}"
+            )
         unknown = ids == -1
         if unknown.any():
             self.unassociated += int(unknown.sum())
