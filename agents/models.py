@@ -211,6 +211,12 @@ class RangeBearingModel:
     #: Index of the bearing in a measurement (an angle output for the GWI rules).
     angle_dims: tuple[int, ...] = (BEARING,)
 
+    def check_measurements(self, z: np.ndarray) -> None:
+        """Refuse measurements (K, 2) this model cannot have produced: a negative range."""
+        negative = z[..., RANGE] < 0
+        if np.any(negative):
+            raise ValueError(f"ranges must be >= 0 [m], got {z[..., RANGE][negative].tolist()}")
+
     def predict(self, pose: np.ndarray, landmark: np.ndarray) -> np.ndarray:
         """h: poses (..., 3) and landmarks (..., 2) -> (..., 2)."""
         dx = landmark[..., 0] - pose[..., 0]

@@ -158,8 +158,7 @@ class FastSLAM:
             raise ValueError(f"landmark_ids ({len(ids)}) and ranges/bearings ({len(z)}) differ in length")
         if not np.all(np.isfinite(z)):
             raise ValueError("ranges and bearings must be finite")
-        if np.any(z[:, 0] < 0):
-            raise ValueError(f"ranges must be >= 0 [m], got {z[z[:, 0] < 0, 0].tolist()}")
+        self.measurement_model.check_measurements(z)
         predicted = (ps.poses.copy(), ps.pose_covs.copy())
         scan = self.association.begin_scan(ps, ids, z, predicted[1])
         if len(scan.z):

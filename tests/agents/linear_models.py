@@ -28,6 +28,9 @@ class RelativePosition:
 
     angle_dims: tuple[int, ...] = ()
 
+    def check_measurements(self, z):
+        pass  # any relative position can be measured
+
     def predict(self, pose, landmark):
         return landmark - pose[..., :2]
 
