@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -9,7 +10,10 @@ import numpy as np
 from slam_env.config import EnvConfig
 from slam_env.log import EpisodeLog
 
-__all__ = ["merge_timeline"]
+__all__ = ["MAX_ODOMETRY_GAP_S", "merge_timeline"]
+
+#: A longer gap between odometry samples [s] is warned of (the command is held across it).
+MAX_ODOMETRY_GAP_S = 10.0
 
 
 def merge_timeline(
@@ -68,9 +72,24 @@ def merge_timeline(
         return np.concatenate(chosen) if chosen else np.zeros(0, dtype)
 
     metadata = {**metadata, "scans_outside_odometry": int(len(scan_times) - len(kept)), "start_time": start}
+    gaps = np.diff(odometry_times)
+    if len(gaps) and gaps.max() > MAX_ODOMETRY_GAP_S:
+        warnings.warn(
+            f"{name}: the odometry has a gap of {gaps.max():.3g} s (at {odometry_times[np.argmax(gaps)]:.6g} s); "
+            "the filters dead-reckon through it with the last command",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    true_poses = truth(times)
+    if len(times) and not np.isfinite(true_poses[:, :2]).all(axis=1).any():
+        warnings.warn(
+            f"{name}: no ground truth falls inside the odometry's time span; the errors cannot be scored",
+            RuntimeWarning,
+            stacklevel=3,
+        )
     return EpisodeLog(
         times=times,
-        true_poses=truth(times),
+        true_poses=true_poses,
         odometry=controls,
         controls=np.full_like(controls, np.nan),
         initial_pose=np.asarray(initial_pose, dtype=np.float64),

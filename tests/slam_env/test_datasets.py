@@ -136,3 +136,19 @@ def test_victoria_range_limit_and_duration(victoria_excerpt):
                        ({"truck": {"laser_z": 1.0}}, "laser_z")):  # fmt: skip
         with pytest.raises(ValueError, match=match):
             load_victoria(victoria_excerpt, **bad)
+
+
+def test_a_dataset_without_overlapping_truth_or_with_an_odometry_gap_is_warned_of(utias_excerpt):
+    import warnings
+
+    gt = utias_excerpt / "Robot1_Groundtruth.dat"
+    lines = gt.read_text().splitlines()
+    gt.write_text("\n".join([*lines[:-2], "5000.0 \t 0.0 \t 0.0 \t 0.0", "5001.0 \t 0.0 \t 0.0 \t 0.0"]) + "\n")
+    with pytest.warns(RuntimeWarning, match="no ground truth"):
+        load_utias(utias_excerpt, 1)
+    odo = utias_excerpt / "Robot1_Odometry.dat"
+    odo.write_text(odo.read_text() + "2000.0 \t 0.5 \t 0.1\n")  # a sample 1,900 s after the others
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        load_utias(utias_excerpt, 1)
+    assert any("gap" in str(w.message) for w in caught)
