@@ -25,8 +25,9 @@ from slam_env.scenario import Scenario
 
 __all__ = ["MAX_LOG_BYTES", "EpisodeLog", "simulate"]
 
-#: The largest an ``.npz`` log may inflate to when loaded [bytes] (checked before decompressing).
-MAX_LOG_BYTES = 2 * 1024**3
+#: The largest an ``.npz`` log may inflate to when loaded [bytes] (checked before decompressing); the
+#: whole Victoria Park log takes about 14 MB.
+MAX_LOG_BYTES = 512 * 1024**2
 
 _ARRAY_FIELDS = (
     "times",

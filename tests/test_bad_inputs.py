@@ -17,8 +17,12 @@ import slam_env
 from agents.experiment import compare_cli, run_cli
 from agents.models import BicycleModel
 
-MODEL = {"motion_model": BicycleModel(4.0), "control_noise_cov": np.eye(2) * 0.01,
-         "measurement_noise_cov": np.eye(2) * 0.01, "dt": 0.025}
+MODEL = {
+    "motion_model": BicycleModel(4.0),
+    "control_noise_cov": np.eye(2) * 0.01,
+    "measurement_noise_cov": np.eye(2) * 0.01,
+    "dt": 0.025,
+}
 
 
 def env(**kw):
@@ -46,8 +50,13 @@ def update(ids, ranges, bearings, association="known"):
     est.update(np.asarray(ids), np.asarray(ranges, float), np.asarray(bearings, float))
 
 
-OBS = {"odometry": np.zeros(2), "ranges": np.array([5.0]), "bearings": np.array([0.1]),
-       "landmark_ids": np.array([0]), "mask": np.array([True])}
+OBS = {
+    "odometry": np.zeros(2),
+    "ranges": np.array([5.0]),
+    "bearings": np.array([0.1]),
+    "landmark_ids": np.array([0]),
+    "mask": np.array([True]),
+}
 
 
 def observe(**changes):
@@ -223,6 +232,8 @@ COMPARE_CASES = [
     ("utias without path", ["--dataset", "utias"], "--path"),
     ("victoria two runs", ["--dataset", "victoria", "--path", ".", "--runs", "2"], "one log"),
     ("utias robot 6", ["--dataset", "utias", "--path", ".", "--seed", "6", "--runs", "1"], "robots 1-5"),
+    ("utias folder that is not one", ["--dataset", "utias", "--path", ".", "--runs", "1"], "not a UTIAS"),
+    ("victoria folder that is not one", ["--dataset", "victoria", "--path", "."], "not a Victoria Park"),
 ]
 
 RUN_CASES = [
@@ -239,6 +250,14 @@ def _write(folder: Path, text: str, name: str = "scenario.json") -> Path:
     path = Path(folder) / name
     path.write_text(text)
     return path
+
+
+def test_a_log_that_would_inflate_too_far_is_refused_before_loading(tmp_path, monkeypatch, log):
+    path = log.save(tmp_path / "log.npz")
+    assert slam_env.EpisodeLog.load(path).n_steps == log.n_steps
+    monkeypatch.setattr(slam_env.log, "MAX_LOG_BYTES", 10_000)
+    with pytest.raises(ValueError, match="inflate"):
+        slam_env.EpisodeLog.load(path)
 
 
 def test_there_are_at_least_80_cases():

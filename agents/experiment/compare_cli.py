@@ -19,7 +19,7 @@ from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S
 from agents.experiment.options import add_estimator_arguments, add_log_arguments, agent_names, spec_from_arguments
 from agents.experiment.plugins import AgentSpecError
 from agents.experiment.runner import run_experiment
-from agents.experiment.spec import DEFAULT_AGENTS
+from agents.experiment.spec import DEFAULT_AGENTS, DatasetLogs
 from agents.experiment.store import ConfigMismatchError
 
 QUICK = {"runs": 2, "particles": 30}
@@ -78,7 +78,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--run-timeout must be a positive number of seconds, got {args.run_timeout}")
     try:
         spec = spec_from_arguments(args, args.agents, noise=args.noise, runs=runs, first=first, particles=particles)
-    except (ValueError, TypeError, FileNotFoundError, AgentSpecError) as err:
+        if isinstance(spec.logs, DatasetLogs):  # a dataset that cannot be read is the user's to fix: say so now
+            spec.logs.load(*spec.tasks()[0])
+    except (ValueError, TypeError, OSError, AgentSpecError) as err:
         parser.error(str(err))  # exit code 2, before any work
 
     from agents.experiment.report import summary_table, write_outputs

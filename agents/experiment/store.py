@@ -43,7 +43,7 @@ __all__ = [
 ]
 
 #: A run file whose arrays would inflate beyond this [bytes] is refused before it is decompressed.
-MAX_RUN_FILE_BYTES = 2 * 1024**3
+MAX_RUN_FILE_BYTES = 512 * 1024**2
 
 
 class ConfigMismatchError(ValueError):

@@ -39,6 +39,13 @@ class Exiting(_Base):
         super().observe(obs)
 
 
+class Killed(_Base):
+    def observe(self, obs):
+        if len(self._path) > 20:
+            os.kill(os.getpid(), 9)  # as the out-of-memory killer would
+        super().observe(obs)
+
+
 class Hanging(_Base):
     def observe(self, obs):
         if len(self._path) > 20:
@@ -78,6 +85,12 @@ def test_a_worker_that_exits_is_recorded_and_the_rest_go_on(tmp_path, tiny_scena
     assert status[f"{plugin}:Exiting", "1"] == "error: the worker exited with code 7"
     assert status["fastslam1", "1"] == "error: the worker exited with code 7"  # the run's process died
     assert {status[a, s] for a in (f"{plugin}:Exiting", "fastslam1") for s in ("0", "2")} == {"ok"}
+
+
+def test_a_killed_worker_is_recorded(tmp_path, tiny_scenario, plugin):
+    out = tmp_path / "out"
+    assert main(_args(tiny_scenario, out, f"{plugin}:Killed", runs=2, jobs=2)) == 1
+    assert set(_status(out).values()) == {"error: the worker was killed by signal SIGKILL"}
 
 
 def test_a_hanging_run_times_out(tmp_path, tiny_scenario, plugin):
