@@ -282,3 +282,21 @@ def test_a_path_plugin_is_imported_once_per_process(tmp_path, tiny_scenario):
     for r in rows:
         by_agent.setdefault(r["agent"], []).append(r["position_error_mean"])
     assert by_agent[f"{plugin}:Counted"] == by_agent["deadreckoning"]  # the baseline, through both routes
+
+
+def test_an_internal_error_is_one_line_and_a_log(tmp_path, tiny_scenario, monkeypatch, capsys):
+    import agents.experiment.report as report
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the report broke")
+
+    monkeypatch.setattr(report, "write_outputs", broken)
+    out = tmp_path / "out"
+    args = ["--scenario", tiny_scenario, "--runs", "1", "--particles", "5", "--noise", "low", "--agents", "fastslam1"]
+    assert main([*args, "--out", str(out), "--jobs", "1", "--no-progress"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("internal error: RuntimeError: the report broke; the traceback is in")
+    assert "Traceback" not in "\n".join(err)
+    logs = list((out / "logs").glob("internal_error_*.log"))
+    assert len(logs) == 1 and "the report broke" in logs[0].read_text()
+    assert len(list((out / "runs" / "low").glob("seed_*.npz"))) == 1  # what finished is kept
