@@ -204,6 +204,7 @@ CASES: list[tuple[str, Callable, type, str]] = [
     ("update id huge", lambda: update([10**6], [1.0], [0.0]), ValueError, "landmark_ids"),
     ("update nan bearing", lambda: update([0], [1.0], [np.nan]), ValueError, "finite"),
     ("update lengths", lambda: update([0, 1], [1.0], [0.0]), ValueError, "differ"),
+    ("update float ids", lambda: update([0.5], [1.0], [0.0]), ValueError, "landmark_ids must be integers"),
     ("observe missing key", lambda: observe(_keep=False, odometry=np.zeros(2)), ValueError, "missing"),
     ("observe not a mapping", lambda: _reset(make()).observe([1, 2]), TypeError, "mapping"),
     ("observe odometry shape", lambda: observe(odometry=np.zeros(3)), ValueError, "odometry"),

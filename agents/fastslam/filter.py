@@ -152,7 +152,10 @@ class FastSLAM:
     def update(self, landmark_ids: np.ndarray, ranges: np.ndarray, bearings: np.ndarray) -> None:
         """Incorporate one scan: association, proposal update, weight, sampling, landmark steps, resampling."""
         ps = self._require_reset()
-        ids = np.asarray(landmark_ids, dtype=np.int64).reshape(-1)
+        raw_ids = np.asarray(landmark_ids)
+        if raw_ids.size and not np.issubdtype(raw_ids.dtype, np.integer):
+            raise ValueError(f"landmark_ids must be integers (-1 for unknown), got dtype {raw_ids.dtype}")
+        ids = raw_ids.astype(np.int64).reshape(-1)
         z = np.stack([np.asarray(ranges, float).reshape(-1), np.asarray(bearings, float).reshape(-1)], axis=-1)
         if len(ids) != len(z):
             raise ValueError(f"landmark_ids ({len(ids)}) and ranges/bearings ({len(z)}) differ in length")
