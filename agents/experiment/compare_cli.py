@@ -15,7 +15,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.experiment.errors import report_internal_error
+from agents.experiment.errors import run_command
 from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S
 from agents.experiment.options import add_estimator_arguments, add_log_arguments, agent_names, spec_from_arguments
 from agents.experiment.plugins import AgentSpecError
@@ -65,17 +65,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command; an unexpected internal error prints one line and keeps its traceback in ``<out>/logs/``."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return _main(parser, args)
-    except Exception as err:  # not the user's mistake (those exit 2 in _main): keep the traceback, say where
-        return report_internal_error(err, args.out)
+    """Run ``slam-compare`` with ``argv`` (default: the command line); return the exit code.
+
+    An unexpected internal error prints one line and keeps its traceback in ``<out>/logs/``.
+    """
+    return run_command(build_parser, _main, argv)
 
 
 def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    """Run ``slam-compare`` with ``argv`` (default: the command line); return the exit code."""
+    """The command's work, once the options are parsed."""
     dataset_runs = {"utias": 5, "victoria": 1}
     default_runs = dataset_runs.get(args.dataset, QUICK["runs"] if args.quick else 10)
     runs = args.runs if args.runs is not None else default_runs

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
-__all__ = ["report_internal_error"]
+__all__ = ["report_internal_error", "run_command"]
 
 
 def report_internal_error(err: BaseException, out: Path) -> int:
@@ -24,3 +26,18 @@ def report_internal_error(err: BaseException, out: Path) -> int:
     where = f"the traceback is in {path}" if path else "the traceback could not be written"
     print(f"internal error: {type(err).__name__}: {err}; {where}", file=sys.stderr)
     return 1
+
+
+def run_command(
+    build_parser: Callable[[], argparse.ArgumentParser],
+    body: Callable[[argparse.ArgumentParser, argparse.Namespace], int],
+    argv: Sequence[str] | None,
+) -> int:
+    """Parse ``argv`` and run ``body``: a user's mistake exits 2 inside ``body`` (``parser.error``); any other
+    exception is an internal error, reported by :func:`report_internal_error` (exit code 1)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return body(parser, args)
+    except Exception as err:  # not the user's mistake: keep the traceback, say where
+        return report_internal_error(err, args.out)

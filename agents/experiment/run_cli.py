@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.experiment.errors import report_internal_error
+from agents.experiment.errors import run_command
 from agents.experiment.figures import run_trajectory_figure
 from agents.experiment.options import add_estimator_arguments, add_log_arguments, agent_names, spec_from_arguments
 from agents.experiment.plugins import AgentSpecError
@@ -71,17 +71,15 @@ def _entry(agent: dict[str, Any]) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command; an unexpected internal error prints one line and keeps its traceback in ``<out>/logs/``."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return _main(parser, args)
-    except Exception as err:  # not the user's mistake (those exit 2 in _main): keep the traceback, say where
-        return report_internal_error(err, args.out)
+    """Run ``slam-run`` with ``argv`` (default: the command line); return the exit code.
+
+    An unexpected internal error prints one line and keeps its traceback in ``<out>/logs/``.
+    """
+    return run_command(build_parser, _main, argv)
 
 
 def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    """Run ``slam-run`` with ``argv`` (default: the command line); return the exit code."""
+    """The command's work, once the options are parsed."""
     names = args.compare or [args.agent]
     first = args.robot if args.dataset == "utias" else args.seed
     try:

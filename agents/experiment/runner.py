@@ -162,9 +162,11 @@ def run_experiment(
 
 class _NoBar:
     def update(self, n: int) -> None:
+        """Count finished runs (no bar)."""
         pass
 
     def close(self) -> None:
+        """Nothing to close."""
         pass
 
 

@@ -83,10 +83,12 @@ class SimulatedLogs:
 
     @property
     def groups(self) -> tuple[str, ...]:
+        """The task groups: the noise presets, or the dataset's name."""
         return self.noise
 
     @property
     def indices(self) -> list[int]:
+        """The task indices: the seeds, or the robots."""
         return [self.first_seed + r for r in range(self.runs)]
 
     def load(self, group: str, index: int) -> slam_env.EpisodeLog:
@@ -97,6 +99,7 @@ class SimulatedLogs:
         )
 
     def identity(self) -> dict[str, Any]:
+        """What these logs' runs depend on (recorded in config.json and every run file)."""
         scenario = slam_env.load_scenario(self.scenario)
         digest = hashlib.sha256(json.dumps(scenario.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
         return {
@@ -112,6 +115,7 @@ class SimulatedLogs:
 
     @property
     def label(self) -> str:
+        """The name reports give the logs."""
         return slam_env.load_scenario(self.scenario).name
 
 
@@ -164,10 +168,12 @@ class DatasetLogs:
 
     @property
     def groups(self) -> tuple[str, ...]:
+        """The task groups: the noise presets, or the dataset's name."""
         return (self.dataset,)
 
     @property
     def indices(self) -> list[int]:
+        """The task indices: the seeds, or the robots."""
         return list(self.robots)
 
     def load(self, group: str, index: int) -> slam_env.EpisodeLog:
@@ -184,6 +190,7 @@ class DatasetLogs:
         return datasets.load_victoria(self.path, noise=noise, truck=dict(self.truck), duration=self.duration, **extra)
 
     def identity(self) -> dict[str, Any]:
+        """What these logs' runs depend on (recorded in config.json and every run file)."""
         return {
             "logs": "dataset",
             "dataset": self.dataset,
@@ -193,6 +200,7 @@ class DatasetLogs:
 
     @property
     def label(self) -> str:
+        """The name reports give the logs."""
         return f"{self.dataset}:{Path(self.path).resolve().name}"
 
 

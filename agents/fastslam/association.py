@@ -65,6 +65,7 @@ class Decision:
 
     @classmethod
     def of(cls, slots: np.ndarray, status: np.ndarray, weight_rows=None, weight_terms=None) -> Decision:
+        """The decision of per-particle ``slots`` and ``status`` (and the non-updates' weight terms)."""
         rows = {wanted: np.flatnonzero(status == wanted) for wanted in (UPDATE, NEW, LATE)}
         empty = np.zeros(0, dtype=np.int64)
         return cls(
@@ -133,9 +134,11 @@ class KnownAssociation:
         return cls()
 
     def reset(self) -> None:
+        """A new episode: the unassociated count restarts."""
         self.unassociated = 0
 
     def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _KnownScan:
+        """Open a scan; measurements with id -1 are counted and left out."""
         if np.any(ids < -1):
             raise ValueError("landmark_ids must be >= 0, or -1 for an unassociated measurement")
         if np.any(ids > MAX_LANDMARK_ID):
@@ -149,9 +152,11 @@ class KnownAssociation:
         return _KnownScan(ps, ids, z)
 
     def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The weighted mean and mixture covariance of each landmark id."""
         return ps.landmark_summary(weights)
 
     def diagnostics(self) -> dict[str, int]:
+        """The count of measurements that had no id."""
         return {"unassociated_measurements": self.unassociated}
 
 
@@ -161,6 +166,7 @@ class _KnownScan:
         self.new_this_scan: set[int] = set()
 
     def decide(self, k: int) -> Decision:
+        """Slot = id for every particle: an update, a landmark new in this scan, or one seen earlier in it."""
         ps, landmark_id = self.ps, int(self.ids[k])
         ps.ensure_capacity(landmark_id)
         slots = np.full(ps.n, landmark_id, dtype=np.int64)
@@ -174,9 +180,11 @@ class _KnownScan:
         return Decision.of(slots, np.full(ps.n, status, dtype=np.int8))
 
     def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        """The id's slot (known association allocates nothing)."""
         return slots
 
     def close(self) -> None:
+        """Nothing to keep across scans."""
         pass
 
 

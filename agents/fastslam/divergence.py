@@ -27,6 +27,7 @@ class DivergenceGuard:
         self.reset()
 
     def reset(self) -> None:
+        """A new episode."""
         self.recent: list[float] = []
         self.diverged_at: int | None = None
         self.worst = 0.0
@@ -49,5 +50,6 @@ class DivergenceGuard:
                 )
 
     def diagnostics(self) -> dict[str, Any]:
+        """``diverged``, ``diverged_at_scan`` and the largest windowed share seen."""
         return {"diverged": self.diverged_at is not None, "diverged_at_scan": self.diverged_at,
                 "gate_failure_share_max": self.worst}  # fmt: skip

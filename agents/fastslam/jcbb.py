@@ -178,6 +178,7 @@ class JointCompatibilityAssociation(MaximumLikelihoodAssociation):
     name = "jcbb"
 
     def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _JointScan:
+        """Open a scan: the joint pairing of every particle is planned here, before any update."""
         if len(z):
             self.scan += 1
         return _JointScan(self, ps, z, predicted_covs, self._plan(ps, z) if len(z) else None)
@@ -238,9 +239,9 @@ class _JointScan(_MLScan):
         self.plan = plan
 
     def decide(self, k: int) -> Decision:
+        """The planned pairing for measurement ``k`` (the individual test where a search fell back)."""
         plan, ps = self.plan, self.ps
-        slots, status, best_log_likelihood, consistent = self.owner.associate(ps, self.z[k], self.matched)
-        self.nearby += self.owner.nearby
+        slots, status, best_log_likelihood, consistent, nearby = self.owner.associate(ps, self.z[k], self.matched)
         if plan is not None:  # the joint plan replaces the individual decision, except where it fell back
             joint = ~plan.fallback
             paired = plan.pairing[:, k] >= 0
@@ -249,5 +250,4 @@ class _JointScan(_MLScan):
             slots = np.where(joint, plan.best_slot[:, k], slots)
             best_log_likelihood = np.where(joint, plan.log_likelihood[:, k], best_log_likelihood)
             consistent = np.where(joint, plan.consistent[:, k], consistent)
-        self.failed += self.owner.nearby & (status != UPDATE)
-        return self._record(slots, status, best_log_likelihood, consistent)
+        return self._record(slots, status, best_log_likelihood, consistent, nearby)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -15,7 +15,23 @@ from agents.fastslam.particles import ParticleSet
 from agents.gwi.gaussian import LOG_2PI, loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 from agents.models import RangeBearingModel
 
-__all__ = ["MaximumLikelihoodAssociation"]
+__all__ = ["Choice", "MaximumLikelihoodAssociation"]
+
+
+class Choice(NamedTuple):
+    """Each particle's choice for one measurement (all arrays shape (N,)).
+
+    ``consistent``: the chosen landmark is within ``gate_accept`` without the
+    revisit drift as well (only such a match restarts its drift); ``nearby``:
+    the particle holds a landmark near the measurement (the divergence guard
+    counts only such measurements).
+    """
+
+    slots: np.ndarray
+    status: np.ndarray
+    log_likelihood: np.ndarray
+    consistent: np.ndarray
+    nearby: np.ndarray
 
 
 def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
@@ -91,12 +107,14 @@ class MaximumLikelihoodAssociation:
         )
 
     def reset(self) -> None:
+        """A new episode: the scan count, the divergence guard and the revisit drift restart."""
         self.scan = 0
         self.guard.reset()
         if self.drift is not None:
             self.drift.reset()
 
     def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _MLScan:
+        """Open a scan (counted from 1; an empty one is not counted)."""
         if len(z):  # scans are counted from 1; an empty one changes nothing
             self.scan += 1
         return _MLScan(self, ps, z, predicted_covs)
@@ -112,17 +130,12 @@ class MaximumLikelihoodAssociation:
         return slots, means, covs
 
     def diagnostics(self) -> dict[str, Any]:
+        """The divergence guard's flag and figures."""
         return {"unassociated_measurements": 0, **self.guard.diagnostics()}
 
     # the search, for one measurement against every particle's map
-    def associate(
-        self, ps: ParticleSet, z: np.ndarray, matched: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Slots (N,), status (N,), best log-likelihood (N,) and ``consistent`` (N,) for measurement ``z``.
-
-        ``consistent``: the chosen landmark is within ``gate_accept`` without
-        the revisit drift as well; only such a match restarts its drift.
-        """
+    def associate(self, ps: ParticleSet, z: np.ndarray, matched: np.ndarray) -> Choice:
+        """Each particle's choice for measurement ``z`` among the landmarks not ``matched`` in this scan."""
         n = ps.n
         status = np.full(n, NEW, dtype=np.int8)
         slots = np.zeros(n, dtype=np.int64)
@@ -130,9 +143,8 @@ class MaximumLikelihoodAssociation:
         if cols.size:
             cols = self._candidate_columns(ps, z, cols)
         if not cols.size:
-            self.nearby = np.zeros(n, dtype=bool)
-            return slots, status, np.zeros(n), np.ones(n, dtype=bool)
-        self.nearby = ps.exists[:, cols].any(axis=1)  # a mapped landmark lies near the measurement
+            return Choice(slots, status, np.zeros(n), np.ones(n, dtype=bool), np.zeros(n, dtype=bool))
+        nearby = ps.exists[:, cols].any(axis=1)  # a mapped landmark lies near the measurement
         model = self.model
         mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
         poses = ps.poses[:, None, :]
@@ -162,7 +174,7 @@ class MaximumLikelihoodAssociation:
         best_log_likelihood = np.where(found, log_likelihood[rows, best], 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):  # rows without a candidate
             d2_plain = mahalanobis_2d(innovation[rows, best], s_plain[rows, best])[0]
-        return slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept)
+        return Choice(slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept), nearby)
 
     def _candidate_columns(self, ps: ParticleSet, z: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """The landmark slots that some particle holds near the measurement's world position.
@@ -202,16 +214,23 @@ class _MLScan:
         self.failed = np.zeros(ps.n)  # ... of which failed the gates
 
     def decide(self, k: int) -> Decision:
-        slots, status, best_log_likelihood, consistent = self.owner.associate(self.ps, self.z[k], self.matched)
-        self.nearby += self.owner.nearby
-        self.failed += self.owner.nearby & (status != UPDATE)
-        return self._record(slots, status, best_log_likelihood, consistent)
+        """The maximum-likelihood decision for measurement ``k`` with the particles as they are now."""
+        choice = self.owner.associate(self.ps, self.z[k], self.matched)
+        return self._record(choice.slots, choice.status, choice.log_likelihood, choice.consistent, choice.nearby)
 
     def _record(
-        self, slots: np.ndarray, status: np.ndarray, best_log_likelihood: np.ndarray, consistent: np.ndarray
+        self,
+        slots: np.ndarray,
+        status: np.ndarray,
+        best_log_likelihood: np.ndarray,
+        consistent: np.ndarray,
+        nearby: np.ndarray,
     ) -> Decision:
-        """The bookkeeping of one measurement's decision: matched, drifting and ambiguous landmarks, weights."""
+        """The bookkeeping of one measurement's decision: matched, drifting and ambiguous landmarks, the
+        divergence guard's counts, weights."""
         ps = self.ps
+        self.nearby += nearby
+        self.failed += nearby & (status != UPDATE)
         self.matched = _fit_columns(self.matched, ps.capacity)
         update = np.flatnonzero(status == UPDATE)
         if update.size:
@@ -235,6 +254,7 @@ class _MLScan:
         return slots
 
     def close(self) -> None:
+        """Existence counters, the revisit drift's prefix sums and the divergence guard, after the weights."""
         ps, owner = self.ps, self.owner
         capacity = ps.capacity
         owner.existence.update(

@@ -216,20 +216,6 @@ class FastSLAMSettings:
             raise ValueError(f"unknown setting(s) {unknown}; valid settings are {sorted(self.field_names())}")
         return dataclasses.replace(self, **overrides)
 
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-able record (models as their class name and parameters)."""
-        out: dict[str, Any] = {}
-        for name in self.field_names():
-            value = getattr(self, name)
-            if dataclasses.is_dataclass(value):
-                value = {"model": type(value).__name__, **dataclasses.asdict(value)}
-                value.pop("control_dim", None)
-                value = {k: list(v) if isinstance(v, tuple) else v for k, v in value.items()}
-            elif isinstance(value, tuple):
-                value = [list(row) for row in value]
-            out[name] = value
-        return out
-
 
 def _world(source: Any) -> tuple[Any, dict, int | None]:
     """(EnvConfig, log metadata, number of landmarks) of an env, an EnvConfig or an EpisodeLog."""

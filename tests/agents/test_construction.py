@@ -73,7 +73,7 @@ def test_settings_are_frozen_and_comparable(paper41_log):
     with pytest.raises(AttributeError):
         a.dt = 0.1  # type: ignore[misc]
     assert a == settings_for(paper41_log) and a != a.replace(gate_new=30.0)
-    assert isinstance(a.control_noise_cov, tuple) and hash(a.to_dict().__repr__())
+    assert isinstance(a.control_noise_cov, tuple) and hash(a) == hash(settings_for(paper41_log))
     assert FastSLAMSettings.field_names()[0] == "motion_model"
 
 
