@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any, Protocol, runtime_checkable
 
@@ -13,6 +14,7 @@ __all__ = [
     "ESTIMATOR_MEMBERS",
     "Estimator",
     "ReportsDiagnostics",
+    "ReportsPartialEstimates",
     "SLAMEstimate",
     "check_observation",
     "missing_members",
@@ -117,6 +119,23 @@ class ReportsDiagnostics(Protocol):
         ...
 
 
+@runtime_checkable
+class ReportsPartialEstimates(Protocol):
+    """An estimator that can report the pose and the map apart, each cheaper than the whole
+    :meth:`Estimator.estimate` (the replay asks for the pose before each scan and the map after it).
+
+    Each must return the same numbers as the corresponding fields of ``estimate()``.
+    """
+
+    def pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """``estimate().pose_mean`` and ``estimate().pose_cov``."""
+        ...
+
+    def map_means(self) -> tuple[np.ndarray, np.ndarray]:
+        """``estimate().landmark_ids`` and ``estimate().landmark_means``."""
+        ...
+
+
 _OBS_KEYS = ("odometry", "ranges", "bearings", "landmark_ids", "mask")
 
 
@@ -137,16 +156,16 @@ def check_observation(obs: Mapping[str, Any]) -> tuple[np.ndarray, float | None,
     if missing:
         raise ValueError(f"obs is missing key(s) {missing}; expected {list(_OBS_KEYS)} (and optionally 'dt')")
     control = np.asarray(obs["odometry"], dtype=np.float64)
-    if control.shape != (2,) or not np.all(np.isfinite(control)):
+    if control.shape != (2,) or not (math.isfinite(control[0]) and math.isfinite(control[1])):
         raise ValueError(f"obs['odometry'] must be 2 finite numbers, got {obs['odometry']!r}")
     dt = obs.get("dt")
     if dt is not None:
         dt = float(dt)
-        if not (np.isfinite(dt) and dt >= 0):
+        if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"obs['dt'] must be a finite duration >= 0 [s], got {obs['dt']!r}")
     mask = np.asarray(obs["mask"])
-    shapes = {k: np.shape(obs[k]) for k in ("ranges", "bearings", "landmark_ids", "mask")}
-    if len(set(shapes.values())) != 1 or mask.ndim != 1:
+    if mask.ndim != 1 or any(np.shape(obs[k]) != mask.shape for k in ("ranges", "bearings", "landmark_ids")):
+        shapes = {k: np.shape(obs[k]) for k in ("ranges", "bearings", "landmark_ids", "mask")}
         raise ValueError(f"obs arrays ranges, bearings, landmark_ids and mask must be 1-D of one length: {shapes}")
     if not mask.any():
         return control, dt, None

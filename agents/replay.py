@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agents.estimator import Estimator, ReportsDiagnostics, missing_members
+from agents.estimator import Estimator, ReportsDiagnostics, ReportsPartialEstimates, missing_members
 from agents.evaluation import RunResult, Trace, evaluate, finite_mean
 
 if TYPE_CHECKING:  # the simulator is not loaded to replay a log
@@ -35,18 +35,31 @@ def record(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
     scan_steps = set(log.scan_steps.tolist())
     nees_steps = {k - 1 for k in scan_steps if k > 0}
     scan_maps, pose_estimates = [], []
+    partial = isinstance(estimator, ReportsPartialEstimates)
+    truth_finite = np.isfinite(log.true_poses).all(axis=1)
     start = time.perf_counter()
     estimator.reset(log.initial_pose.copy(), seed=seed)
     for k, obs in enumerate(log.observations()):
         estimator.observe(obs)
         if k in scan_steps:
-            est = estimator.estimate()
-            if not np.all(np.isfinite(est.pose_mean)):
-                raise FloatingPointError(f"the pose estimate became non-finite at step {k}")
-            scan_maps.append((k, np.asarray(est.landmark_ids), np.asarray(est.landmark_means)))
-        if k in nees_steps and np.all(np.isfinite(log.true_poses[k])):
-            est = estimator.estimate()
-            pose_estimates.append((k, est.pose_mean, est.pose_cov))
+            if partial:  # the pose is checked where it is asked for (one step before each scan) and in the path
+                ids, means = estimator.map_means()
+                finite = np.all(np.isfinite(means))
+            else:
+                est = estimator.estimate()
+                ids, means = est.landmark_ids, est.landmark_means
+                finite = np.all(np.isfinite(est.pose_mean)) and np.all(np.isfinite(means))
+            if not finite:
+                raise FloatingPointError(f"the estimate became non-finite at step {k}")
+            scan_maps.append((k, np.asarray(ids), np.asarray(means)))
+        if k in nees_steps and truth_finite[k]:
+            if partial:
+                pose_estimates.append((k, *estimator.pose_estimate()))
+                if not np.all(np.isfinite(pose_estimates[-1][1])):
+                    raise FloatingPointError(f"the estimate became non-finite at step {k}")
+            else:
+                est = estimator.estimate()
+                pose_estimates.append((k, est.pose_mean, est.pose_cov))
     wall = time.perf_counter() - start
     path = np.asarray(estimator.path)[-t:]
     if not np.all(np.isfinite(path)):

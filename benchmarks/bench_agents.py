@@ -1,66 +1,89 @@
-"""Speed of every preset: ms per control step, ms per scan, and one whole paper41 loop.
+"""Speed of every preset on one paper41 loop (135.8 s simulated), numpy and numba backends side by side.
 
-Run: ``python benchmarks/bench_agents.py [--particles 100 1000]``; writes
-benchmarks/results/agents.json and prints a Markdown table. Run it on an idle
-machine: it uses one core.
+Each figure is one whole replay (``agents.replay.record``: the filter and the
+replay around it), low noise, known association, the same log for every run.
+The numba kernels are compiled (or loaded from numba's on-disk cache) once
+before any timing, and that time is reported on its own (``compile_s``).
+``--big N`` adds the hybrid at N particles, each in a fresh process so that its
+peak memory (``peak_rss_mb``) is its own.
+
+Run: ``python benchmarks/bench_agents.py [--particles 100 1000] [--backends numpy numba] [--big 10000]``;
+writes benchmarks/results/agents.json and prints a Markdown table. Run it on an
+idle machine: it uses one core.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import platform
+import resource
 import time
 
 from _results import save_result
 
 import agents
 import slam_env
-from agents.estimator import check_observation
+from agents.fastslam.backend import warm_up
+from agents.replay import record
 
 PRESETS = ("fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid")
+SIMULATED_S = 135.8
 
 
-def time_loop(name: str, n_particles: int, log: slam_env.EpisodeLog) -> dict:
-    """Replay the log once, timing the control steps and the scans separately."""
-    est = agents.make(name, log.config, n_landmarks=log.true_landmarks.shape[0], n_particles=n_particles, seed=1)
-    est.reset(log.initial_pose)
-    predict_s = update_s = 0.0
+def time_loop(name: str, n_particles: int, backend: str, log: slam_env.EpisodeLog) -> dict:
+    """One replay of ``log``."""
+    est = agents.make(name, log, n_particles=n_particles, seed=1, backend=backend)
     start = time.perf_counter()
-    for obs in log.observations():
-        t0 = time.perf_counter()
-        control, dt, scan = check_observation(obs)
-        est.predict(control, dt)
-        t1 = time.perf_counter()
-        predict_s += t1 - t0
-        if scan is not None:
-            est.update(*scan)
-            update_s += time.perf_counter() - t1
+    record(est, log)
     loop_s = time.perf_counter() - start
     return {
         "agent": name,
         "particles": n_particles,
-        "ms_per_control_step": 1e3 * predict_s / log.n_steps,
-        "ms_per_scan": 1e3 * update_s / log.n_scans,
+        "backend": backend,
         "loop_s": loop_s,
+        "us_per_particle_step": 1e6 * loop_s / (n_particles * log.n_steps),
         "real_time_factor": float(log.times[-1] / loop_s),
     }
 
 
-def main(particles: tuple[int, ...] = (100, 1000)) -> list[dict]:
+def _big_run(args: tuple[str, int, str]) -> dict:
+    """A run in a fresh (spawned) process: its time and its peak resident memory."""
+    name, n_particles, backend = args
+    warm_up()
+    row = time_loop(name, n_particles, backend, slam_env.simulate("paper41", "low", seed=0))
+    row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return row
+
+
+def main(particles=(100, 1000), backends=("numpy", "numba"), big=()) -> dict:
+    compile_s = warm_up() if "numba" in backends else 0.0
     log = slam_env.simulate("paper41", "low", seed=0)
-    rows = [time_loop(name, n, log) for n in particles for name in PRESETS]
-    save_result("agents", {"machine": platform.machine(), "rows": rows}, indent=1)
-    return rows
+    # interleaved so that load on the machine hits both backends alike
+    rows = [time_loop(name, n, backend, log) for n in particles for name in PRESETS for backend in backends]
+    context = multiprocessing.get_context("spawn")
+    for n in big:
+        for backend in backends:
+            with context.Pool(1) as pool:
+                rows.append(pool.apply(_big_run, (("hybrid", n, backend),)))
+    result = {"machine": platform.machine(), "compile_s": compile_s, "rows": rows}
+    save_result("agents", result, indent=1)
+    return result
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--particles", type=int, nargs="+", default=[100, 1000])
-    rows = main(tuple(parser.parse_args().particles))
-    print("| agent | particles | ms / control step | ms / scan | one loop [s] | x real time |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for r in rows:
+    parser.add_argument("--backends", nargs="+", choices=["numpy", "numba"], default=["numpy", "numba"])
+    parser.add_argument("--big", type=int, nargs="*", default=[], help="hybrid particle counts run in a fresh process")
+    args = parser.parse_args()
+    result = main(tuple(args.particles), tuple(args.backends), tuple(args.big))
+    print(f"numba kernels compiled or loaded in {result['compile_s']:.1f} s (not in the figures below)\n")
+    print("| agent | particles | backend | one loop [s] | x real time | us per particle-step | peak memory [MB] |")
+    print("|---|---:|---|---:|---:|---:|---:|")
+    for r in result["rows"]:
+        peak = f"{r['peak_rss_mb']:.0f}" if "peak_rss_mb" in r else ""
         print(
-            f"| {r['agent']} | {r['particles']} | {r['ms_per_control_step']:.3f} | {r['ms_per_scan']:.2f} "
-            f"| {r['loop_s']:.2f} | {r['real_time_factor']:.0f} |"
+            f"| {r['agent']} | {r['particles']} | {r['backend']} | {r['loop_s']:.2f} | {r['real_time_factor']:.1f} "
+            f"| {r['us_per_particle_step']:.3f} | {peak} |"
         )

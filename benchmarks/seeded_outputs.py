@@ -4,7 +4,7 @@ Record them before a restructuring or a new backend, and compare after::
 
     python benchmarks/seeded_outputs.py record  /tmp/before.json
     python benchmarks/seeded_outputs.py compare /tmp/before.json [--tolerance 0]
-    python benchmarks/seeded_outputs.py runs OLD/runs.csv NEW/runs.csv        # two slam-compare outputs
+    python benchmarks/seeded_outputs.py runs OLD/runs.csv NEW/runs.csv [TOL]  # two slam-compare outputs
     python benchmarks/seeded_outputs.py runs OLD/metrics.json NEW/metrics.json  # two slam-run outputs
 
 Each case replays one estimator over one seeded log and keeps its exact
@@ -89,8 +89,10 @@ def outputs(estimator: Any, log: slam_env.EpisodeLog) -> dict[str, Any]:
     }
 
 
-def cases() -> dict[str, Any]:
-    """name -> a function returning that case's outputs."""
+def cases(extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """name -> a function returning that case's outputs; ``extra`` options go to every estimator
+    (``{"backend": "numpy"}``; empty for code that predates an option)."""
+    extra = dict(extra or {})
     out: dict[str, Any] = {}
     logs = {
         "low0": lambda: slam_env.simulate("paper41", "low", seed=0),
@@ -108,7 +110,7 @@ def cases() -> dict[str, Any]:
 
     def case(log_key: str, name: str, **options: Any):
         return lambda: outputs(
-            agents.for_log(name, log_of(log_key), n_particles=50, seed=7, **options), log_of(log_key)
+            agents.for_log(name, log_of(log_key), n_particles=50, seed=7, **options, **extra), log_of(log_key)
         )
 
     for name in PRESETS:
@@ -125,7 +127,7 @@ def cases() -> dict[str, Any]:
         def utias_case(name: str, association: str):
             def run() -> dict[str, Any]:
                 log = head(load_utias(utias, 1), 12_000)
-                return outputs(agents.for_log(name, log, n_particles=50, seed=3, association=association), log)
+                return outputs(agents.for_log(name, log, n_particles=50, seed=3, association=association, **extra), log)
 
             return run
 
@@ -138,15 +140,15 @@ def cases() -> dict[str, Any]:
 
         def victoria_case() -> dict[str, Any]:
             log = head(load_victoria(victoria), 8_000)
-            return outputs(agents.for_log("hybrid", log, n_particles=30, seed=5, association="ml"), log)
+            return outputs(agents.for_log("hybrid", log, n_particles=30, seed=5, association="ml", **extra), log)
 
         out["victoria head hybrid ml"] = victoria_case
     return out
 
 
-def record(path: Path) -> None:
+def record(path: Path, extra: dict[str, Any] | None = None) -> None:
     results = {}
-    for name, run in cases().items():
+    for name, run in cases(extra).items():
         results[name] = run()
         print(f"{name}: {results[name]['position_error_mean']!r}", file=sys.stderr)
     path.write_text(json.dumps(results, indent=1) + "\n")
@@ -177,10 +179,10 @@ def _differences(before: Any, after: Any, tolerance: float, key: str = "") -> li
     return [f"{key}: {before!r} -> {after!r}"]
 
 
-def compare(path: Path, tolerance: float) -> int:
+def compare(path: Path, tolerance: float, extra: dict[str, Any] | None = None) -> int:
     before = json.loads(path.read_text())
     moved = 0
-    for name, run in cases().items():
+    for name, run in cases(extra).items():
         if name not in before:
             print(f"{name}: not recorded before", file=sys.stderr)
             continue
@@ -199,8 +201,20 @@ RENAMED = {"map_ospa_m": "aligned_map_ospa_m", "landmark_rmse_m": "aligned_landm
 TIMINGS = {"wall_time_s", "real_time_factor"}
 
 
-def compare_command_outputs(before: Path, after: Path) -> int:
-    """Compare two ``runs.csv`` (slam-compare) or ``metrics.json`` (slam-run) files, timings left out."""
+def _same_cell(x: str, y: str, tolerance: float) -> bool:
+    """Two CSV cells: equal text, or numbers within the relative ``tolerance``."""
+    if x == y:
+        return True
+    try:
+        fx, fy = float(x), float(y)
+    except ValueError:
+        return False
+    return abs(fx - fy) <= tolerance * max(1.0, abs(fx))
+
+
+def compare_command_outputs(before: Path, after: Path, tolerance: float = 0.0) -> int:
+    """Compare two ``runs.csv`` (slam-compare) or ``metrics.json`` (slam-run) files, timings left out
+    (``runs.csv`` numbers within the relative ``tolerance``; 0: exact)."""
     if before.suffix == ".csv":
         import csv
 
@@ -211,7 +225,13 @@ def compare_command_outputs(before: Path, after: Path) -> int:
             }
 
         a, b = rows(before), rows(after)
-        moved = sorted(str(k) for k in set(a) | set(b) if a.get(k) != b.get(k))
+
+        def same(x: dict | None, y: dict | None) -> bool:
+            if x is None or y is None or set(x) != set(y):
+                return x == y
+            return all(_same_cell(x[k], y[k], tolerance) for k in x)
+
+        moved = sorted(str(k) for k in set(a) | set(b) if not same(a.get(k), b.get(k)))
     else:
         a, b = json.loads(before.read_text()), json.loads(after.read_text())
         moved = [k for k in a if k != "estimators" and a[k] != b.get(k)]
@@ -223,14 +243,17 @@ def compare_command_outputs(before: Path, after: Path) -> int:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "runs":
-        sys.exit(compare_command_outputs(Path(sys.argv[2]), Path(sys.argv[3])))
+    if len(sys.argv) in (4, 5) and sys.argv[1] == "runs":
+        tolerance = float(sys.argv[4]) if len(sys.argv) == 5 else 0.0
+        sys.exit(compare_command_outputs(Path(sys.argv[2]), Path(sys.argv[3]), tolerance))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("action", choices=["record", "compare"], help="(or: runs OLD NEW, see the docstring)")
     parser.add_argument("file", type=Path)
     parser.add_argument("--tolerance", type=float, default=0.0, help="relative tolerance for floats (0: exact)")
+    parser.add_argument("--backend", choices=["numpy", "numba"], help="the estimators' backend (default: theirs)")
     args = parser.parse_args()
+    extra = {"backend": args.backend} if args.backend else {}
     if args.action == "record":
-        record(args.file)
+        record(args.file, extra)
     else:
-        sys.exit(compare(args.file, args.tolerance))
+        sys.exit(compare(args.file, args.tolerance, extra))

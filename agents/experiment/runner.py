@@ -28,6 +28,7 @@ from agents.experiment.store import (
     remove_stale_temporaries,
     write_task,
 )
+from agents.fastslam.backend import warm_up
 from agents.replay import replay
 
 __all__ = ["record_failure", "run_experiment", "run_task"]
@@ -151,6 +152,7 @@ def run_experiment(
     todo = pending_tasks(spec, out)
     bar = _progress(len(todo), progress)
     try:
+        warm_up()  # compile or load the numba kernels once, before the workers are forked
         for path in LocalProcesses(jobs, run_timeout).run(run_task, record_failure, spec, out, todo):
             bar.update(1)
             if on_finished is not None:

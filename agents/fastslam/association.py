@@ -72,6 +72,14 @@ class Decision:
             slots, rows, empty if weight_rows is None else weight_rows, empty if weight_terms is None else weight_terms
         )
 
+    @classmethod
+    def same(cls, slots: np.ndarray, status: int) -> Decision:
+        """Every particle with one ``status`` (known association), without searching the statuses."""
+        empty = np.zeros(0, dtype=np.int64)
+        rows = {wanted: empty for wanted in (UPDATE, NEW, LATE)}
+        rows[status] = np.arange(len(slots))
+        return cls(slots, rows, empty, empty)
+
 
 class ScanAssociation(Protocol):
     """One scan's association (see the module docstring)."""
@@ -109,6 +117,10 @@ class Association(Protocol):
 
     def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ids (K,), means (K, 2) and covariances (K, 2, 2) of the map to report."""
+        ...
+
+    def map_means(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ids and means of :meth:`map_estimate` (it may skip the covariances)."""
         ...
 
     def diagnostics(self) -> dict[str, int]:
@@ -155,6 +167,10 @@ class KnownAssociation:
         """The weighted mean and mixture covariance of each landmark id."""
         return ps.landmark_summary(weights)
 
+    def map_means(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The weighted mean of each landmark id."""
+        return ps.landmark_mean_summary(weights)
+
     def diagnostics(self) -> dict[str, int]:
         """The count of measurements that had no id."""
         return {"unassociated_measurements": self.unassociated}
@@ -177,7 +193,7 @@ class _KnownScan:
         else:
             self.new_this_scan.add(landmark_id)
             status = NEW
-        return Decision.of(slots, np.full(ps.n, status, dtype=np.int8))
+        return Decision.same(slots, status)
 
     def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
         """The id's slot (known association allocates nothing)."""

@@ -29,6 +29,7 @@ import numpy as np
 
 from agents.estimator import SLAMEstimate, check_observation
 from agents.fastslam.association import LATE, NEW, UPDATE, Association, Decision, association_type
+from agents.fastslam.backend import compiled_steps
 from agents.fastslam.landmarks import initialise_landmarks, update_landmarks
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
@@ -71,9 +72,11 @@ class FastSLAM:
         self.control_noise_cov = np.asarray(settings.control_noise_cov, dtype=np.float64)
         self.measurement_noise_cov = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
         self.transforms = SlotTransforms(plan)
+        #: the compiled kernels (None: the numpy reference), :mod:`agents.fastslam.backend`
+        self.compiled = compiled_steps(settings.backend, plan, self.motion_model, self.measurement_model)
         if plan.samples_motion:
             self.pose_step: MotionSampling | GWIProposal = MotionSampling(
-                self.motion_model, self.control_noise_cov, self.dt
+                self.motion_model, self.control_noise_cov, self.dt, self.compiled
             )
         else:
             self.pose_step = GWIProposal(
@@ -85,6 +88,7 @@ class FastSLAM:
                 self.dt,
                 settings.exact_weight,
                 name,
+                self.compiled,
             )
         self.association: Association = association_type(settings.association).from_settings(
             settings, self.measurement_model, self.pose_step.keeps_pose_covariance
@@ -116,6 +120,7 @@ class FastSLAM:
         if seed is not None or not hasattr(self, "rng"):
             self.rng = np.random.default_rng(self._seed if seed is None else seed)
         self.particles = ParticleSet.start(self.n_particles, pose, self.settings.landmark_capacity)
+        self._weights: np.ndarray | None = None  # normalised, cached between scans
         self._path = [pose.copy()]
         self.resample_count = 0
         self.ess_history: list[float] = []
@@ -140,14 +145,14 @@ class FastSLAM:
         """
         ps = self._require_reset()
         control = np.asarray(control, dtype=np.float64)
-        if control.shape != (self.motion_model.control_dim,) or not np.all(np.isfinite(control)):
+        if control.shape != (self.motion_model.control_dim,) or not all(map(math.isfinite, control)):
             raise ValueError(f"control must be {self.motion_model.control_dim} finite numbers, got {control!r}")
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"dt must be a finite duration >= 0 [s], got {dt!r}")
         if dt > 0:
             self.pose_step.predict(ps, control, dt, self.rng)
         if _record:
-            self._path.append(ps.pose_mean())
+            self._path.append(self._pose_mean(ps))
 
     def update(self, landmark_ids: np.ndarray, ranges: np.ndarray, bearings: np.ndarray) -> None:
         """Incorporate one scan: association, proposal update, weight, sampling, landmark steps, resampling."""
@@ -166,7 +171,8 @@ class FastSLAM:
         scan = self.association.begin_scan(ps, ids, z, predicted[1])
         if len(scan.z):
             self._update_scan(ps, scan, predicted)
-        self._path.append(ps.pose_mean())
+            self._weights = None
+        self._path.append(self._pose_mean(ps))
 
     def estimate(self) -> SLAMEstimate:
         """Weighted pose and map summary of the particle set."""
@@ -175,6 +181,16 @@ class FastSLAM:
         pose_mean, pose_cov = ps.pose_summary(w)
         ids, means, covs = self.association.map_estimate(ps, w)
         return SLAMEstimate(pose_mean, pose_cov, ids, means, covs, ps.poses.copy(), w)
+
+    def pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """``estimate().pose_mean`` and ``pose_cov`` without the map summary."""
+        ps = self._require_reset()
+        return ps.pose_summary(ps.weights())
+
+    def map_means(self) -> tuple[np.ndarray, np.ndarray]:
+        """``estimate().landmark_ids`` and ``landmark_means`` (known association: without the covariances)."""
+        ps = self._require_reset()
+        return self.association.map_means(ps, ps.weights())
 
     @property
     def path(self) -> np.ndarray:
@@ -221,12 +237,14 @@ class FastSLAM:
                 if wanted == NEW:
                     slots = scan.place_new(chosen, slots)
                     initialise_landmarks(
-                        ps, self.transforms, self.measurement_model, self.measurement_noise_cov, chosen, slots, z[k]
-                    )
+                        ps, self.transforms, self.measurement_model, self.measurement_noise_cov, chosen, slots, z[k],
+                        self.compiled,
+                    )  # fmt: skip
                     continue
                 loglik = update_landmarks(
-                    ps, self.transforms, self.measurement_model, self.measurement_noise_cov, chosen, slots, z[k]
-                )
+                    ps, self.transforms, self.measurement_model, self.measurement_noise_cov, chosen, slots, z[k],
+                    self.compiled,
+                )  # fmt: skip
                 if wanted == UPDATE and self.pose_step.weighs_by_landmark_update:
                     log_w[chosen] += loglik
         ps.log_weights = ps.log_weights + log_w
@@ -237,6 +255,14 @@ class FastSLAM:
         ess, resampled = maybe_resample(ps, self.rng, self.settings.resample_threshold, self.settings.resampler)
         self.ess_history.append(ess)
         self.resample_count += int(resampled)
+
+    def _pose_mean(self, ps: ParticleSet) -> np.ndarray:
+        # the weights change only in a scan (or at reset): normalise them once per scan, not per step
+        if self._weights is None:
+            self._weights = ps.weights()
+        if self.compiled is None:
+            return ps.pose_mean(self._weights)
+        return self.compiled.pose_mean(ps.poses, self._weights)
 
     def _require_reset(self) -> ParticleSet:
         if self.particles is None:

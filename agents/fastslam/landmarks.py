@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from agents.fastslam.backend import CompiledSteps
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SlotTransforms
 from agents.fastslam.proposal import joint_index
@@ -26,13 +27,20 @@ def update_landmarks(
     rows: np.ndarray,
     slots: np.ndarray,
     z: np.ndarray,
+    compiled: CompiledSteps | None = None,
 ) -> np.ndarray:
     """Eqs. 10-12 with the pose known: the ``landmark_update`` rule over N(mu_ij, Sigma_ij), n = 2.
 
     Returns log N(z; z_hat, P_zz) per particle of ``rows`` (FastSLAM 1.0's weight).
+    ``compiled`` runs the numba kernel where it applies (:mod:`agents.fastslam.backend`).
     """
     at, lm = joint_index(ps.n, rows, slots)
     poses = ps.poses[at]
+    if compiled is not None:
+        out = compiled.landmark_update(poses, ps.landmark_means[lm], ps.landmark_covs[lm], z, measurement_noise_cov)
+        if out is not None:
+            ps.landmark_means[lm], ps.landmark_covs[lm] = out[0], out[1]
+            return out[2]
 
     def h(mu: np.ndarray) -> np.ndarray:
         return model.predict(_broadcast_like(poses, mu), mu)
@@ -56,6 +64,7 @@ def initialise_landmarks(
     rows: np.ndarray,
     slots: np.ndarray,
     z: np.ndarray,
+    compiled: CompiledSteps | None = None,
 ) -> None:
     """Eq. 13: the landmark Gaussian of slot ``slots`` from N(z, R) through h^-1 at each pose of ``rows``.
 
@@ -63,17 +72,19 @@ def initialise_landmarks(
     counter starts at 0: the scan's own match makes it 1.
     """
     poses = ps.poses[rows]
+    out = None if compiled is None else compiled.landmark_init(poses, z, measurement_noise_cov)
+    if out is None:
 
-    def h_inv(zz: np.ndarray) -> np.ndarray:
-        return model.inverse(zz, _broadcast_like(poses, zz))
+        def h_inv(zz: np.ndarray) -> np.ndarray:
+            return model.inverse(zz, _broadcast_like(poses, zz))
 
-    def h_inv_jacobian(zz: np.ndarray) -> np.ndarray:
-        return model.inverse_jacobian(zz, poses)
+        def h_inv_jacobian(zz: np.ndarray) -> np.ndarray:
+            return model.inverse_jacobian(zz, poses)
 
-    mean = np.broadcast_to(z, (len(rows), 2))
-    cov = np.broadcast_to(measurement_noise_cov, (len(rows), 2, 2))
-    out = transforms.transform("landmark_init", h_inv, mean, cov, h_inv_jacobian, ())
-    ps.landmark_means[rows, slots] = out.mean
-    ps.landmark_covs[rows, slots] = out.cov
+        mean = np.broadcast_to(z, (len(rows), 2))
+        cov = np.broadcast_to(measurement_noise_cov, (len(rows), 2, 2))
+        moments = transforms.transform("landmark_init", h_inv, mean, cov, h_inv_jacobian, ())
+        out = moments.mean, moments.cov
+    ps.landmark_means[rows, slots], ps.landmark_covs[rows, slots] = out
     ps.exists[rows, slots] = True
     ps.existence[rows, slots] = 0

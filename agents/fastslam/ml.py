@@ -129,6 +129,10 @@ class MaximumLikelihoodAssociation:
             slots, means, covs = slots[keep], means[keep], covs[keep]
         return slots, means, covs
 
+    def map_means(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The slots and means of :meth:`map_estimate`."""
+        return self.map_estimate(ps, weights)[:2]
+
     def diagnostics(self) -> dict[str, Any]:
         """The divergence guard's flag and figures."""
         return {"unassociated_measurements": 0, **self.guard.diagnostics()}

@@ -131,13 +131,18 @@ class ParticleSet:
 
         For known association (every particle holds the same ids)."""
         w = self.weights() if weights is None else weights
-        ids = np.flatnonzero(self.exists[0])
+        ids, mean = self.landmark_mean_summary(w)
         means = self.landmark_means[:, ids]  # (N, K, 2)
-        mean = np.tensordot(w, means, axes=1)  # (K, 2)
         dev = means - mean
         spread = dev[..., :, None] * dev[..., None, :] + self.landmark_covs[:, ids]  # (N, K, 2, 2)
         cov = np.tensordot(w, spread, axes=1)
         return ids, mean, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+    def landmark_mean_summary(self, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ids (K,) and weighted means (K, 2) of :meth:`landmark_summary`, without the covariances."""
+        ids = np.flatnonzero(self.exists[0])
+        # what np.tensordot(weights, means, axes=1) computes, without its Python-level overhead
+        return ids, (weights @ self.landmark_means[:, ids].reshape(self.n, -1)).reshape(-1, 2)
 
     def map_around(
         self, index: int, weights: np.ndarray | None = None, gate: float = 9.21

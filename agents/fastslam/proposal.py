@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from agents.fastslam.backend import CompiledSteps
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SAMPLING, SlotTransforms
 from agents.gwi import psd_sqrt, wrap_angle
@@ -46,14 +47,22 @@ class MotionSampling:
     keeps_pose_covariance = False
     weighs_by_landmark_update = True
 
-    def __init__(self, motion_model: MotionModel, control_noise_cov: np.ndarray, nominal_dt: float) -> None:
-        self.motion_model, self.nominal_dt = motion_model, nominal_dt
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        control_noise_cov: np.ndarray,
+        nominal_dt: float,
+        compiled: CompiledSteps | None = None,
+    ) -> None:
+        self.motion_model, self.nominal_dt, self.compiled = motion_model, nominal_dt, compiled
         self._control_sqrt = psd_sqrt(control_noise_cov, name="control_noise_cov")[0]
 
     def predict(self, ps: ParticleSet, control: np.ndarray, dt: float, rng: np.random.Generator) -> None:
         """s_i <- f(s_i, u + sqrt(dt_nominal / dt) Q^1/2 w_i, dt) (white noise in continuous time)."""
         noise = rng.standard_normal((ps.n, control.size)) @ self._control_sqrt.T
-        ps.poses = self.motion_model.step(ps.poses, control + math.sqrt(self.nominal_dt / dt) * noise, dt)
+        controls = control + math.sqrt(self.nominal_dt / dt) * noise
+        moved = None if self.compiled is None else self.compiled.motion_sample(ps.poses, controls, dt)
+        ps.poses = self.motion_model.step(ps.poses, controls, dt) if moved is None else moved
 
     def update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> None:
         """No proposal: nothing to update, no weight term."""
@@ -88,6 +97,8 @@ class GWIProposal:
         evaluated at the sampled pose, instead of Eq. 9's predictive likelihood.
     name : str
         The estimator's label (for error messages).
+    compiled : CompiledSteps, optional
+        The numba kernels (:mod:`agents.fastslam.backend`); None runs numpy.
     """
 
     keeps_pose_covariance = True
@@ -103,22 +114,30 @@ class GWIProposal:
         nominal_dt: float,
         exact_weight: bool = False,
         name: str = "fastslam",
+        compiled: CompiledSteps | None = None,
     ) -> None:
         self.transforms, self.motion_model, self.measurement_model = transforms, motion_model, measurement_model
         self.control_noise_cov, self.measurement_noise_cov = control_noise_cov, measurement_noise_cov
         self.nominal_dt, self.exact_weight, self.name = nominal_dt, exact_weight, name
+        self.compiled = compiled
         #: (means (N, 3), covariances (N, 3, 3)) of the last scan's proposal, before sampling.
         self.last_proposal: tuple[np.ndarray, np.ndarray] | None = None
 
     def predict(self, ps: ParticleSet, control: np.ndarray, dt: float, rng: np.random.Generator) -> None:
         """Eqs. 4-5: (s_i, P_i) <- the rule's moments of f([s; u]) over N([s_i; u], blockdiag(P_i, Q'))."""
         n, c = ps.n, control.size
+        control_cov = self.control_noise_cov * (self.nominal_dt / dt)
+        if self.compiled is not None:
+            out = self.compiled.predict(ps.poses, ps.pose_covs, control, control_cov, dt)
+            if out is not None:
+                ps.poses, ps.pose_covs = out
+                return
         mean = np.empty((n, 3 + c))
         mean[:, :3] = ps.poses
         mean[:, 3:] = control
         cov = np.zeros((n, 3 + c, 3 + c))
         cov[:, :3, :3] = ps.pose_covs
-        cov[:, 3:, 3:] = self.control_noise_cov * (self.nominal_dt / dt)
+        cov[:, 3:, 3:] = control_cov
         model = self.motion_model
 
         def f(a: np.ndarray) -> np.ndarray:
@@ -135,6 +154,14 @@ class GWIProposal:
         """Eqs. 6-8 for one re-observed landmark of the particles ``rows``; returns Eq. 9's terms."""
         n = len(rows)
         at, lm = joint_index(ps.n, rows, slots)
+        if self.compiled is not None:
+            out = self.compiled.proposal_update(
+                ps.poses[at], ps.pose_covs[at], ps.landmark_means[lm], ps.landmark_covs[lm], z,
+                self.measurement_noise_cov,
+            )  # fmt: skip
+            if out is not None:
+                ps.poses[at], ps.pose_covs[at] = out[0], out[1]
+                return out[2]
         mean = np.empty((n, 5))
         mean[:, :3] = ps.poses[at]
         mean[:, 3:] = ps.landmark_means[lm]

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from agents.fastslam.association import ASSOCIATIONS
+from agents.fastslam.backend import BACKENDS, default_backend
 from agents.fastslam.resampling import RESAMPLERS
 from agents.models import MotionModel, RangeBearingModel, motion_model_for
 
@@ -110,6 +111,10 @@ class FastSLAMSettings:
         two ML runs of ``benchmarks/bench_long_runs.py`` that drift 48-60 m over
         10 laps reach 0.47 and 0.51; a sensor turned by 90 degrees mid-run, 0.9.
         A heuristic with a narrow margin: read the flag as a warning.
+    backend : {"numba", "numpy"}
+        Where the slots' arithmetic runs: compiled kernels (the default when
+        numba is installed) or the numpy reference; both draw the same random
+        numbers in the same order (:mod:`agents.fastslam.backend`).
     """
 
     motion_model: MotionModel
@@ -133,6 +138,7 @@ class FastSLAMSettings:
     report_after: int = 0
     divergence_window: int = 50
     divergence_fraction: float = 0.45
+    backend: str = dataclasses.field(default_factory=default_backend)
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -187,6 +193,8 @@ class FastSLAMSettings:
             raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {self.resampler!r}")
         if not 0.0 <= self.resample_threshold <= 1.0:
             raise ValueError(f"resample_threshold must be in [0, 1] (a fraction of N), got {self.resample_threshold!r}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {list(BACKENDS)}, got {self.backend!r}")
         if self.association not in ASSOCIATIONS:
             raise ValueError(f"association must be one of {sorted(ASSOCIATIONS)}, got {self.association!r}")
         if not 0 < self.gate_accept <= self.gate_new:

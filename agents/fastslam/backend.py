@@ -1,0 +1,208 @@
+"""Backends: the numpy reference and compiled numba kernels behind one seam.
+
+The numpy code of the pose and landmark steps is the reference
+(``backend="numpy"``). With ``backend="numba"`` each step first offers its call
+to :class:`CompiledSteps`, which runs the kernel of
+:mod:`agents.fastslam.kernels` when the step's rule, model and covariances
+allow it and returns ``None`` otherwise; the step then runs its numpy code. So
+there is one implementation of every formula in numpy, and the kernels are
+checked against it (``tests/agents/test_backend.py`` runs both in lockstep).
+
+What falls back to numpy: a rule that is neither :class:`~agents.gwi.Linearization`
+nor a :class:`~agents.gwi.rules.PointRule`, a motion or measurement model the
+kernels do not know (a user's own), and a batch with a covariance that is not
+positive definite (the numpy square root repairs it and counts the repair).
+Random numbers are always drawn by the caller with the filter's generator, in
+the same order for both backends.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any
+
+import numpy as np
+
+from agents.gwi import Linearization
+from agents.gwi.rules import CubatureRule, PointRule, UnscentedTransform
+from agents.models import BicycleModel, RangeBearingModel, TruckModel, UnicycleModel
+
+__all__ = ["BACKENDS", "CompiledSteps", "compiled_steps", "default_backend", "numba_available", "warm_up"]
+
+#: The backends a filter can run on.
+BACKENDS = ("numpy", "numba")
+
+
+def numba_available() -> bool:
+    """True when numba can be imported (``pip install -e ".[numba]"``)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def default_backend() -> str:
+    """``"numba"`` when it is installed, else ``"numpy"``."""
+    return "numba" if numba_available() else "numpy"
+
+
+def _motion_code(model: Any) -> tuple[int, np.ndarray] | None:
+    from agents.fastslam import kernels
+
+    if type(model) is BicycleModel:
+        return kernels.BICYCLE, np.array([model.wheelbase, 0.0, 0.0, 0.0])
+    if type(model) is UnicycleModel:
+        return kernels.UNICYCLE, np.zeros(4)
+    if type(model) is TruckModel:
+        return kernels.TRUCK, np.array([model.wheelbase, model.encoder_offset, model.laser_x, model.laser_y])
+    return None
+
+
+_EMPTY_POINTS = (np.zeros((0, 1)), np.zeros(0), np.zeros(0), True, True)
+
+
+def _rule_arrays(rule: Any, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool] | None:
+    """(unit points (p, n), mean weights, covariance weights, symmetric, linear) of a rule in ``n`` dimensions."""
+    if isinstance(rule, Linearization):
+        return (np.zeros((0, n)), *_EMPTY_POINTS[1:])
+    if isinstance(rule, PointRule):
+        wm, wc = rule._weights_cached(n)
+        unit = np.ascontiguousarray(rule._unit_points_cached(n), dtype=np.float64)
+        return unit, np.asarray(wm, dtype=np.float64), np.asarray(wc, dtype=np.float64), bool(rule.symmetric), False
+    return None
+
+
+class CompiledSteps:
+    """The numba kernels for one filter's plan and models; every method returns ``None`` where it does not apply.
+
+    Parameters
+    ----------
+    plan : agents.Plan
+    motion_model : MotionModel
+    measurement_model : RangeBearingModel
+    """
+
+    def __init__(self, plan: Any, motion_model: Any, measurement_model: Any) -> None:
+        from agents.fastslam import kernels
+
+        self.kernels = kernels
+        self.motion = _motion_code(motion_model)
+        self.control_dim = int(motion_model.control_dim)
+        measured = type(measurement_model) is RangeBearingModel
+        n_pose_input = 3 + self.control_dim
+        #: the prediction rule's point set is unchanged by permuting or negating the square root's columns
+        self.axis_invariant = type(plan.proposal_prediction) in (UnscentedTransform, CubatureRule)
+        self.rules = {
+            "proposal_prediction": (
+                _rule_arrays(plan.proposal_prediction, n_pose_input) if self.control_dim == 2 else None
+            ),
+            "proposal_update": _rule_arrays(plan.proposal_update, 5) if measured else None,
+            "landmark_update": _rule_arrays(plan.landmark_update, 2) if measured else None,
+            "landmark_init": _rule_arrays(plan.landmark_init, 2) if measured else None,
+        }
+
+    def motion_sample(self, poses: np.ndarray, controls: np.ndarray, dt: float) -> np.ndarray | None:
+        """FastSLAM 1.0's step with each particle's noisy control (N, 2)."""
+        if self.motion is None or self.control_dim != 2:
+            return None
+        return self.kernels.motion_sample(poses, controls, dt, *self.motion)
+
+    def predict(
+        self, poses: np.ndarray, covs: np.ndarray, control: np.ndarray, control_cov: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Seed Eqs. 4-5 (poses (N, 3), covs (N, 3, 3)), or None."""
+        rule = self.rules["proposal_prediction"]
+        if rule is None or self.motion is None:
+            return None
+        out_poses, out_covs, ok = self.kernels.predict_moments(
+            poses, covs, control, control_cov, dt, *self.motion, *rule, self.axis_invariant
+        )
+        return (out_poses, out_covs) if ok else None
+
+    def proposal_update(
+        self,
+        poses: np.ndarray,
+        pose_covs: np.ndarray,
+        means: np.ndarray,
+        covs: np.ndarray,
+        z: np.ndarray,
+        noise: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Seed Eqs. 6-8 and Eq. 9's term (poses, pose covariances, log terms), or None."""
+        rule = self.rules["proposal_update"]
+        if rule is None:
+            return None
+        out_poses, out_covs, loglik, ok = self.kernels.proposal_update(
+            np.ascontiguousarray(poses), np.ascontiguousarray(pose_covs), np.ascontiguousarray(means),
+            np.ascontiguousarray(covs), z, noise, *rule,
+        )  # fmt: skip
+        return (out_poses, out_covs, loglik) if ok else None
+
+    def landmark_update(
+        self, poses: np.ndarray, means: np.ndarray, covs: np.ndarray, z: np.ndarray, noise: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Seed Eqs. 10-12 (means, covariances, log N(z; z_hat, P_zz)), or None."""
+        rule = self.rules["landmark_update"]
+        if rule is None:
+            return None
+        out_means, out_covs, loglik, ok = self.kernels.landmark_update(
+            np.ascontiguousarray(poses), np.ascontiguousarray(means), np.ascontiguousarray(covs), z, noise, *rule
+        )
+        return (out_means, out_covs, loglik) if ok else None
+
+    def landmark_init(
+        self, poses: np.ndarray, z: np.ndarray, noise: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Seed Eq. 13 (means (N, 2), covariances (N, 2, 2)), or None."""
+        rule = self.rules["landmark_init"]
+        if rule is None:
+            return None
+        unit, wm, wc, _, linear = rule
+        poses = np.ascontiguousarray(poses)
+        out_means, out_covs, ok = self.kernels.landmark_init(poses, z, noise, unit, wm, wc, linear)
+        return (out_means, out_covs) if ok else None
+
+    def pose_mean(self, poses: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """The weighted mean pose with the circular mean heading."""
+        return self.kernels.pose_mean(poses, weights)
+
+
+def compiled_steps(backend: str, plan: Any, motion_model: Any, measurement_model: Any) -> CompiledSteps | None:
+    """The compiled steps for ``backend`` (None for numpy).
+
+    Raises
+    ------
+    ImportError
+        For ``backend="numba"`` without numba installed.
+    """
+    if backend == "numpy":
+        return None
+    if not numba_available():
+        raise ImportError('backend="numba" needs numba: pip install -e ".[numba]" (or use backend="numpy")')
+    return CompiledSteps(plan, motion_model, measurement_model)
+
+
+def warm_up() -> float:
+    """Compile the kernels (or load them from numba's on-disk cache) and return the seconds it took.
+
+    The first call on a machine compiles (tens of seconds); later processes load the cache. The
+    experiment runner calls it once before it forks its workers, so that they inherit compiled code.
+    Without numba it does nothing (0.0).
+    """
+    if not numba_available():
+        return 0.0
+    import time
+
+    from agents.fastslam import kernels
+
+    start = time.perf_counter()
+    poses, covs = np.zeros((2, 3)), np.zeros((2, 3, 3))
+    means, lm_covs = np.ones((2, 2)), np.tile(np.eye(2), (2, 1, 1))
+    z, noise, params = np.array([1.0, 0.1]), 0.01 * np.eye(2), np.array([1.0, 0.0, 0.0, 0.0])
+    for linear in (True, False):
+        p5, p2 = (0, 0) if linear else (11, 5)
+        u5, w5, u2, w2 = np.zeros((p5, 5)), np.full(p5, 1.0 / max(p5, 1)), np.zeros((p2, 2)), np.full(p2, 0.2)
+        kernels.predict_moments(poses, covs, np.ones(2), noise, 0.1, 0, params, u5, w5, w5, True, linear, True)
+        kernels.proposal_update(poses, covs + np.eye(3), means, lm_covs, z, noise, u5, w5, w5, True, linear)
+        kernels.landmark_update(poses, means, lm_covs, z, noise, u2, w2, w2, True, linear)
+        kernels.landmark_init(poses, z, noise, u2, w2, w2, linear)
+    kernels.motion_sample(poses, np.ones((2, 2)), 0.1, 0, params)
+    kernels.pose_mean(poses, np.full(2, 0.5))
+    return time.perf_counter() - start

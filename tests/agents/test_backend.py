@@ -1,0 +1,195 @@
+"""The numba backend against the numpy reference: each slot's kernel, the fallbacks, and whole runs in lockstep."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+import agents
+import slam_env
+from agents.fastslam import backend as backend_module
+from agents.fastslam.backend import CompiledSteps
+from agents.fastslam.landmarks import initialise_landmarks, update_landmarks
+from agents.fastslam.particles import ParticleSet
+from agents.fastslam.plan import Plan, SlotTransforms
+from agents.fastslam.proposal import GWIProposal, MotionSampling
+from agents.gwi import CubatureRule, Linearization, UnscentedTransform
+from agents.models import BicycleModel, RangeBearingModel, TruckModel, UnicycleModel
+from agents.replay import record
+
+pytest.importorskip("numba")
+
+class ShiftedCubature(CubatureRule):
+    """A point rule whose weighted offsets do not cancel (exercises the kernels' non-symmetric branch)."""
+
+    name = "shifted cubature"
+    symmetric = False
+
+    def unit_points(self, n: int) -> np.ndarray:
+        return super().unit_points(n) + 0.1
+
+
+RULES = {
+    "linearization": Linearization(),
+    "unscented": UnscentedTransform(),
+    "cubature": CubatureRule(),
+    "shifted": ShiftedCubature(),
+}
+MODELS = {"bicycle": BicycleModel(2.5), "unicycle": UnicycleModel(), "truck": TruckModel(laser_x=3.78)}
+Q = np.diag([0.3**2, np.deg2rad(3.0) ** 2])
+R = np.diag([0.1**2, np.deg2rad(1.0) ** 2])
+
+
+def random_particles(rng: np.random.Generator, n: int = 20, pose_cov: str = "full") -> ParticleSet:
+    """Particles near the origin with landmarks 2-6 m ahead; ``pose_cov``: full, zero or rank2."""
+    ps = ParticleSet.start(n, np.zeros(3), 4)
+    ps.poses = rng.normal(0.0, [0.5, 0.5, 0.3], size=(n, 3))
+    a = rng.normal(size=(n, 3, 3 if pose_cov == "full" else 2)) * 0.1
+    ps.pose_covs = np.zeros((n, 3, 3)) if pose_cov == "zero" else a @ np.swapaxes(a, -1, -2)
+    ps.landmark_means = rng.uniform(2.0, 6.0, size=(n, 4, 2))
+    b = rng.normal(size=(n, 4, 2, 2)) * 0.2
+    ps.landmark_covs = b @ np.swapaxes(b, -1, -2) + 1e-3 * np.eye(2)
+    ps.exists[:] = True
+    return ps
+
+
+def pair(plan: Plan, model) -> tuple[GWIProposal, GWIProposal]:
+    """The same pose step without and with the compiled kernels."""
+    made = [
+        GWIProposal(SlotTransforms(plan), model, RangeBearingModel(), Q, R, 0.025, compiled=compiled)
+        for compiled in (None, CompiledSteps(plan, model, RangeBearingModel()))
+    ]
+    return made[0], made[1]
+
+
+@pytest.mark.parametrize("model_name", sorted(MODELS))
+@pytest.mark.parametrize("rule_name", sorted(RULES))
+@pytest.mark.parametrize("pose_cov", ["full", "zero", "rank2"])
+def test_prediction_kernel_equals_numpy(model_name, rule_name, pose_cov):
+    rule = RULES[rule_name]
+    numpy_step, numba_step = pair(Plan(rule, rule, rule, rule), MODELS[model_name])
+    ps = random_particles(np.random.default_rng(1), pose_cov=pose_cov)
+    other = copy.deepcopy(ps)
+    control = np.array([2.0, 0.2])
+    numpy_step.predict(ps, control, 0.05, np.random.default_rng(0))
+    numba_step.predict(other, control, 0.05, np.random.default_rng(0))
+    np.testing.assert_allclose(other.poses, ps.poses, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(other.pose_covs, ps.pose_covs, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("rule_name", sorted(RULES))
+@pytest.mark.parametrize("pose_cov", ["full", "rank2"])
+def test_proposal_update_kernel_equals_numpy(rule_name, pose_cov):
+    rule = RULES[rule_name]
+    numpy_step, numba_step = pair(Plan(rule, rule, rule, rule), BicycleModel(2.5))
+    ps = random_particles(np.random.default_rng(2), pose_cov=pose_cov)
+    other = copy.deepcopy(ps)
+    rows, slots, z = np.arange(0, 20, 2), np.full(10, 1), np.array([4.0, 0.7])
+    expected = numpy_step.update(ps, rows, slots, z)
+    got = numba_step.update(other, rows, slots, z)
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+    np.testing.assert_allclose(other.poses, ps.poses, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(other.pose_covs, ps.pose_covs, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("rule_name", sorted(RULES))
+def test_landmark_kernels_equal_numpy(rule_name):
+    rule = RULES[rule_name]
+    plan = Plan(rule, rule, rule, rule)
+    compiled = CompiledSteps(plan, BicycleModel(2.5), RangeBearingModel())
+    ps = random_particles(np.random.default_rng(3))
+    other = copy.deepcopy(ps)
+    rows, slots, z = np.arange(20), np.array([0, 1, 2, 3] * 5), np.array([3.5, -0.4])
+    args = (SlotTransforms(plan), RangeBearingModel(), R, rows, slots, z)
+    expected = update_landmarks(ps, *args)
+    got = update_landmarks(other, *args, compiled)
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+    np.testing.assert_allclose(other.landmark_means, ps.landmark_means, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(other.landmark_covs, ps.landmark_covs, rtol=0, atol=1e-12)
+    initialise_landmarks(ps, *args)
+    initialise_landmarks(other, *args, compiled)
+    np.testing.assert_allclose(other.landmark_means, ps.landmark_means, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(other.landmark_covs, ps.landmark_covs, rtol=0, atol=1e-12)
+
+
+def test_motion_sampling_kernel_equals_numpy():
+    model = MODELS["truck"]
+    compiled = CompiledSteps(Plan(None, None, Linearization(), Linearization()), model, RangeBearingModel())
+    ps = random_particles(np.random.default_rng(4), pose_cov="zero")
+    other = copy.deepcopy(ps)
+    MotionSampling(model, Q, 0.025).predict(ps, np.array([3.0, 0.1]), 0.04, np.random.default_rng(9))
+    MotionSampling(model, Q, 0.025, compiled).predict(other, np.array([3.0, 0.1]), 0.04, np.random.default_rng(9))
+    np.testing.assert_allclose(other.poses, ps.poses, rtol=0, atol=1e-12)
+
+
+def test_indefinite_covariance_falls_back_to_numpy_and_is_counted():
+    rule = UnscentedTransform()
+    numpy_step, numba_step = pair(Plan(rule, rule, rule, rule), BicycleModel(2.5))
+    ps = random_particles(np.random.default_rng(5))
+    ps.pose_covs[3] = np.diag([1e-2, -1e-2, 1e-3])  # indefinite: only the numpy square root repairs it
+    assert numba_step.compiled.predict(ps.poses, ps.pose_covs, np.array([2.0, 0.1]), Q, 0.05) is None
+    other = copy.deepcopy(ps)
+    numpy_step.predict(ps, np.array([2.0, 0.1]), 0.05, np.random.default_rng(0))
+    numba_step.predict(other, np.array([2.0, 0.1]), 0.05, np.random.default_rng(0))
+    assert numba_step.transforms.repairs["proposal_prediction"] == 1
+    np.testing.assert_array_equal(other.pose_covs, ps.pose_covs)
+
+
+def test_a_rule_or_model_the_kernels_do_not_know_runs_in_numpy():
+    class OwnRule:
+        name = "own"
+
+        def transform(self, *args, **kwargs):
+            return Linearization().transform(*args, **kwargs)
+
+    class OwnModel(UnicycleModel):
+        pass
+
+    compiled = CompiledSteps(Plan(OwnRule(), OwnRule(), OwnRule(), OwnRule()), OwnModel(), RangeBearingModel())
+    assert compiled.rules == dict.fromkeys(compiled.rules)
+    assert compiled.predict(np.zeros((2, 3)), np.zeros((2, 3, 3)), np.ones(2), Q, 0.1) is None
+    assert compiled.motion_sample(np.zeros((2, 3)), np.ones((2, 2)), 0.1) is None
+
+
+def test_backend_setting_is_validated_and_defaults_to_numba(paper41_log):
+    settings = agents.settings_for(paper41_log)
+    assert settings.backend == "numba"
+    with pytest.raises(ValueError, match="backend must be one of"):
+        settings.replace(backend="gpu")
+
+
+def test_numba_backend_without_numba_says_how_to_install(paper41_log, monkeypatch):
+    monkeypatch.setattr(backend_module, "numba_available", lambda: False)
+    with pytest.raises(ImportError, match=r"\.\[numba\]"):
+        agents.make("hybrid", paper41_log, backend="numba")
+    assert backend_module.default_backend() == "numpy"
+
+
+@pytest.fixture(scope="module")
+def hidden_log() -> slam_env.EpisodeLog:
+    return slam_env.simulate(
+        "paper41", "high", seed=2, hide_ids=True, sensor={"clutter_rate": 1.0, "detection_probability": 0.9}
+    )
+
+
+# every preset with known ids and with ML association; JCBB shares ML's kernels, one preset covers it
+LOCKSTEP = [(p, a) for a in ("known", "ml") for p in sorted(agents.PRESETS)] + [("hybrid", "jcbb")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("preset", "association"), LOCKSTEP)
+def test_whole_loop_in_lockstep(preset, association, paper41_log, hidden_log):
+    """Both backends draw the same numbers in the same order: the particles agree to 1e-9 m after a loop."""
+    log = paper41_log if association == "known" else hidden_log
+    runs = []
+    for backend in ("numpy", "numba"):
+        est = agents.make(preset, log, n_particles=30, seed=11, association=association, backend=backend)
+        runs.append((record(est, log), est.particles))
+    (trace_a, ps_a), (trace_b, ps_b) = runs
+    np.testing.assert_allclose(trace_b.path, trace_a.path, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ps_b.poses, ps_a.poses, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(ps_b.exists, ps_a.exists)
+    np.testing.assert_allclose(ps_b.landmark_means[ps_a.exists], ps_a.landmark_means[ps_a.exists], rtol=0, atol=1e-9)
+    assert [len(ids) for _, ids, _ in trace_b.scan_maps] == [len(ids) for _, ids, _ in trace_a.scan_maps]
