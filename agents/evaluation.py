@@ -31,6 +31,7 @@ __all__ = [
     "Trace",
     "evaluate",
     "finite_mean",
+    "scored_truth",
     "truth_in_estimator_frame",
     "truth_jumps",
 ]
@@ -263,6 +264,23 @@ def _landmark_error_series(log: Any, trace: Trace, by_id: bool) -> np.ndarray:
     return landmark_error
 
 
+def scored_truth(log: Any) -> tuple[np.ndarray, int]:
+    """The steps whose truth the scorer uses (T,) and how many fixes it rejected as jumps.
+
+    A step counts when its true position is finite; for truth in another frame
+    (GPS) a fix more than :data:`MAX_TRUTH_JUMP_M` from its neighbours'
+    interpolation is left out as well (:func:`truth_jumps`).
+    """
+    truth = log.true_poses[:, :2]
+    has_truth = np.isfinite(truth).all(axis=1)
+    if truth_in_estimator_frame(log):
+        return has_truth, 0
+    steps = np.flatnonzero(has_truth)
+    jumps = truth_jumps(log.times[steps], truth[steps])
+    has_truth[steps[jumps]] = False
+    return has_truth, int(jumps.sum())
+
+
 def evaluate(log: Any, trace: Trace) -> RunResult:
     """Score one recorded run against the log's truth (the module docstring says which numbers)."""
     true_lms = log.true_landmarks
@@ -289,13 +307,7 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
         rows, cols = linear_sum_assignment(cost)
         landmarks[cols] = est.landmark_means[rows]
     truth = log.true_poses[:, :2]
-    has_truth = np.isfinite(truth).all(axis=1)
-    rejected = 0
-    if not same_frame:
-        steps = np.flatnonzero(has_truth)
-        jumps = truth_jumps(log.times[steps], truth[steps])
-        has_truth[steps[jumps]] = False
-        rejected = int(jumps.sum())
+    has_truth, rejected = scored_truth(log)
     aligned: dict[str, Any] = {"truth_rejected": rejected}
     rot, shift = np.eye(2), np.zeros(2)
     if has_truth.sum() >= 2:

@@ -1,8 +1,8 @@
 """UTIAS MRCLAM Dataset 6, robots 1-5: ATE and landmark RMSE of dead reckoning and three
 estimators (100 particles), with known and with estimated (ML) association.
 
-Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2]``; writes
-benchmarks/results/utias.json and prints a Markdown table (the README's).
+Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]``;
+writes benchmarks/results/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
 """
 
 from __future__ import annotations
@@ -22,15 +22,16 @@ DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "utias_
 ESTIMATORS = ("deadreckoning", "fastslam2", "ufastslam", "hybrid")
 
 
-def one_robot(task: tuple[str, int]) -> list[dict]:
-    path, robot = task
+def one_robot(task: tuple[str, int, dict]) -> list[dict]:
+    path, robot, options = task
     log = load_utias(path, robot)
     rows = []
     for association in ("known", "ml"):
         for name in ESTIMATORS:
             if name == "deadreckoning" and association == "ml":
                 continue
-            result = replay(resolve_agent(name)(log, 100, 1, association), log)  # slam-run's estimator seed 1
+            agent = resolve_agent(name)(log, 100, 1, association, options if name != "deadreckoning" else None)
+            result = replay(agent, log)  # slam-run's estimator seed 1
             m = result.metrics()
             rows.append(
                 {
@@ -48,10 +49,11 @@ def one_robot(task: tuple[str, int]) -> list[dict]:
     return rows
 
 
-def main(path: Path = DEFAULT_PATH, jobs: int = 2) -> list[dict]:
+def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, name: str = "utias") -> list[dict]:
+    tasks = [(str(path), k, dict(options or {})) for k in range(1, 6)]
     with ProcessPoolExecutor(jobs) as pool:
-        rows = [r for part in pool.map(one_robot, [(str(path), k) for k in range(1, 6)]) for r in part]
-    save_result("utias", rows, indent=1)
+        rows = [r for part in pool.map(one_robot, tasks) for r in part]
+    save_result(name, rows, indent=1)
     return rows
 
 
@@ -80,5 +82,8 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--path", type=Path, default=DEFAULT_PATH)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--backend", choices=["numpy", "numba"], help="the filters' backend (default: theirs)")
+    parser.add_argument("--name", default="utias", help="results file name")
     args = parser.parse_args()
-    print(table(main(args.path, args.jobs)))
+    options = {"backend": args.backend} if args.backend else {}
+    print(table(main(args.path, args.jobs, options, args.name)))

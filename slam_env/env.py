@@ -86,9 +86,12 @@ class LandmarkSLAMEnv(gym.Env):
 
     Copies (never views of internal state) of ``true_pose`` (3,), ``time``
     [s], ``step``, ``waypoint_index``, ``executed_control`` (2,), and after
-    each step ``scan`` (whether this step's observation holds a scan); on scan
-    steps ``scan_true_ids``, the true landmark id of each filled slot (-1 for a
-    false detection), even when ``hide_ids`` hides them from the observation.
+    each step ``scan`` (whether this step's observation holds a scan) and
+    ``scan_true_ids`` (M,) int64, the true landmark id of each slot of the
+    observation, even when ``hide_ids`` hides them from it: -1 for a false
+    detection and for an empty slot (``obs["mask"]`` tells which are filled;
+    all -1 on steps without a scan). Every info array has a fixed shape, so
+    Gymnasium's vector envs stack them.
 
     ## Arguments
 
@@ -260,8 +263,12 @@ class LandmarkSLAMEnv(gym.Env):
             self.render()
         info = self._info(pose)
         info["scan"] = scan is not None
-        if scan is not None:  # the truth behind the slots (-1: a false detection), for evaluation
-            info["scan_true_ids"] = self._last_true_ids.copy()
+        # the truth behind the slots (-1: a false detection or an empty slot), for evaluation; one
+        # shape on every step so that vector envs can stack it
+        true_ids = np.full(obs["mask"].shape, -1, dtype=np.int64)
+        if scan is not None:
+            true_ids[: self._last_true_ids.size] = self._last_true_ids
+        info["scan_true_ids"] = true_ids
         return obs, 0.0, terminated, truncated, info
 
     def _check_action(self, action: Any) -> tuple[float, float]:

@@ -306,7 +306,7 @@ def simulate(
             ids.append(obs["landmark_ids"][:k])
             ranges.append(obs["ranges"][:k])
             bearings.append(obs["bearings"][:k])
-            true_ids.append(info["scan_true_ids"])
+            true_ids.append(info["scan_true_ids"][:k])
             offsets.append(offsets[-1] + k)
         done = terminated or truncated
     env.close()

@@ -74,7 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     """The command's work, once the options are parsed."""
-    dataset_runs = {"utias": 5, "victoria": 1}
+    # runs are robots for UTIAS (all five, or the first two with --quick) and the one log for Victoria Park
+    dataset_runs = {"utias": QUICK["runs"] if args.quick else 5, "victoria": 1}
     default_runs = dataset_runs.get(args.dataset, QUICK["runs"] if args.quick else 10)
     runs = args.runs if args.runs is not None else default_runs
     particles = args.particles if args.particles is not None else (QUICK["particles"] if args.quick else 100)

@@ -2,7 +2,8 @@
 
 Writes ``metrics.json`` (one entry per agent), ``trajectory.png`` (paths and
 maps over the ground truth, each after its rigid alignment) and the task's run
-file, and prints a table. Takes the same agents (built-in, baselines,
+file, and prints a table; with ``--export tum|csv`` also each agent's path and
+map and the truth in ``<out>/export/`` (:mod:`agents.export`, for evo). Takes the same agents (built-in, baselines,
 plug-ins) and estimator options as ``slam-compare``. Exit code 0 on success,
 1 if an agent failed, 2 for bad options or an unreadable dataset.
 """
@@ -23,6 +24,7 @@ from agents.experiment.options import add_estimator_arguments, add_log_arguments
 from agents.experiment.plugins import AgentSpecError
 from agents.experiment.runner import run_task
 from agents.experiment.store import read_task
+from agents.export import FORMATS, export_log_truth, export_run
 
 #: metrics.json keys per agent, from the stored metrics (all after the rigid alignment but the counts).
 _METRICS = (
@@ -51,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimator_arguments(parser)
     parser.add_argument("--estimator-seed", type=int, default=1, help="seed of every agent's generator (1)")
     parser.add_argument("--out", type=Path, default=Path("results_run"), help="output folder (results_run/)")
+    parser.add_argument(
+        "--export", choices=FORMATS, help="also write each path (TUM or CSV), map (CSV) and the truth in OUT/export/"
+    )
     return parser
 
 
@@ -68,6 +73,18 @@ def _entry(agent: dict[str, Any]) -> dict[str, Any]:
         out["alignment"] = agent["alignment"]
     out["diagnostics"] = agent["diagnostics"]
     return out
+
+
+def _export(record: Any, log: Any, folder: Path, fmt: str) -> None:
+    """Each agent's stored path and final map, and the log's truth, in ``folder``."""
+    arrays = record.arrays
+    for position, agent in enumerate(record.agents):
+        if agent["status"] != "ok":
+            continue
+        key = f"agent{position}."
+        landmarks = tuple(arrays[key + part] for part in ("landmark_ids", "landmark_means", "landmark_covs"))
+        export_run(folder, agent["agent"], arrays["times"], arrays[key + "path"], landmarks, fmt)
+    export_log_truth(folder, log, fmt)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -106,6 +123,8 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     (args.out / "metrics.json").write_text(json.dumps({**header, "estimators": estimators}, indent=1) + "\n")
     if any(a["status"] == "ok" for a in record.agents):
         run_trajectory_figure(record, spec.agents, log.scenario, args.out / "trajectory.png")
+    if args.export:
+        _export(record, log, args.out / "export", args.export)
     print(
         f"| agent | ATE [m] | ATE median [m] | landmark RMSE [m] | map OSPA [m] | landmarks | wall time [s] | "
         f"({log.scenario}; all after the rigid alignment)"

@@ -98,11 +98,19 @@ class CompiledSteps:
             "landmark_init": _rule_arrays(plan.landmark_init, 2) if measured else None,
         }
 
-    def motion_sample(self, poses: np.ndarray, controls: np.ndarray, dt: float) -> np.ndarray | None:
-        """FastSLAM 1.0's step with each particle's noisy control (N, 2)."""
+    def motion_sample(
+        self,
+        poses: np.ndarray,
+        normals: np.ndarray,
+        control_sqrt: np.ndarray,
+        scale: float,
+        control: np.ndarray,
+        dt: float,
+    ) -> np.ndarray | None:
+        """FastSLAM 1.0's step: each particle moved with u + scale Q^1/2 w_i (``normals`` w_i, (N, 2))."""
         if self.motion is None or self.control_dim != 2:
             return None
-        return self.kernels.motion_sample(poses, controls, dt, *self.motion)
+        return self.kernels.motion_sample(poses, normals, control_sqrt, scale, control, dt, *self.motion)
 
     def predict(
         self, poses: np.ndarray, covs: np.ndarray, control: np.ndarray, control_cov: np.ndarray, dt: float
@@ -203,6 +211,6 @@ def warm_up() -> float:
         kernels.proposal_update(poses, covs + np.eye(3), means, lm_covs, z, noise, u5, w5, w5, True, linear)
         kernels.landmark_update(poses, means, lm_covs, z, noise, u2, w2, w2, True, linear)
         kernels.landmark_init(poses, z, noise, u2, w2, w2, linear)
-    kernels.motion_sample(poses, np.ones((2, 2)), 0.1, 0, params)
+    kernels.motion_sample(poses, np.ones((2, 2)), noise, 1.0, np.ones(2), 0.1, 0, params)
     kernels.pose_mean(poses, np.full(2, 0.5))
     return time.perf_counter() - start

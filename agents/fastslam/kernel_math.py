@@ -21,12 +21,14 @@ __all__ = [
     "UNICYCLE",
     "all_zero",
     "batch_sqrt",
+    "block_cholesky",
     "cholesky",
     "deviations",
     "kalman",
     "linear_moments",
     "motion",
     "motion_jacobian",
+    "motion_linearised",
     "offsets",
     "point_cross",
     "point_moments",
@@ -102,6 +104,21 @@ def batch_sqrt(mats: np.ndarray, lows: np.ndarray) -> bool:
             root = math.sqrt(max(values[c], 0.0))
             for r in range(n):
                 lows[i, r, c] = vectors[r, c] * root
+    return True
+
+
+@njit(cache=True)
+def block_cholesky(pose_covs: np.ndarray, control_cov: np.ndarray, lows: np.ndarray) -> bool:
+    """The Cholesky factors of blockdiag(P_i, Q') (N, n, n) from those of the blocks (the same numbers: the
+    factor of a block-diagonal matrix is block-diagonal); False when some block is not positive definite."""
+    n_batch, c_dim = pose_covs.shape[0], control_cov.shape[0]
+    control_low = np.zeros((c_dim, c_dim))
+    if not cholesky(control_cov, control_low):
+        return False
+    for i in range(n_batch):
+        if not cholesky(pose_covs[i], lows[i, :3, :3]):
+            return False
+        lows[i, 3:, 3:] = control_low
     return True
 
 
@@ -319,3 +336,28 @@ def point_cross(points, wm, wc, dev, dy, symmetric, cross) -> None:
             for j in range(p):
                 acc += dev[j, r] * (wc[j] * dy[j, m])
             cross[r, m] = acc
+
+
+@njit(cache=True)
+def motion_linearised(model: int, params: np.ndarray, x: float, y: float, phi: float, v: float, g: float, dt: float,
+                      jac: np.ndarray):  # fmt: skip
+    """:func:`motion` and :func:`motion_jacobian` at one point, the bicycle's shared sines and cosines taken once
+    (the same values, so the same bits)."""
+    if model != BICYCLE:
+        motion_jacobian(model, params, phi, v, g, dt, jac)
+        return motion(model, params, x, y, phi, v, g, dt)
+    wheelbase = params[0]
+    direction = g + phi
+    c, s, sin_g = math.cos(direction), math.sin(direction), math.sin(g)
+    step = v * dt
+    jac[:, :] = 0.0
+    jac[0, 0] = jac[1, 1] = jac[2, 2] = 1.0
+    jac[0, 2] = -v * dt * s
+    jac[1, 2] = v * dt * c
+    jac[0, 3] = dt * c
+    jac[0, 4] = -v * dt * s
+    jac[1, 3] = dt * s
+    jac[1, 4] = v * dt * c
+    jac[2, 3] = dt * sin_g / wheelbase
+    jac[2, 4] = v * dt * math.cos(g) / wheelbase
+    return x + step * c, y + step * s, wrap(phi + step * sin_g / wheelbase)

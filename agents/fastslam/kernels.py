@@ -41,10 +41,11 @@ from agents.fastslam.kernel_math import (
     UNICYCLE,
     all_zero,
     batch_sqrt,
+    block_cholesky,
     kalman,
     linear_moments,
     motion,
-    motion_jacobian,
+    motion_linearised,
     offsets,
     point_cross,
     point_moments,
@@ -93,7 +94,7 @@ def predict_moments(poses, covs, control, control_cov, dt, model, params, unit, 
     dy = np.empty((p, 3))
     jac = np.empty((3, n))
     cross = np.empty((n, 3))
-    lows = np.zeros((n_particles, n, n))
+    lows = np.zeros((0 if linear else n_particles, n, n))
     if not linear:
         for k in range(c_dim):
             for m in range(c_dim):
@@ -105,7 +106,7 @@ def predict_moments(poses, covs, control, control_cov, dt, model, params, unit, 
             for i in range(n_particles):
                 for k in range(c_dim):
                     lows[i, 3 + k, 3 + k] = math.sqrt(control_cov[k, k])
-        else:
+        elif not block_cholesky(covs, control_cov, lows):
             augs = np.zeros((n_particles, n, n))
             for i in range(n_particles):
                 augs[i, :3, :3] = covs[i]
@@ -116,9 +117,8 @@ def predict_moments(poses, covs, control, control_cov, dt, model, params, unit, 
         mean[:3] = poses[i]
         aug[:3, :3] = covs[i]
         if linear:
-            x, yy, phi = motion(model, params, mean[0], mean[1], mean[2], control[0], control[1], dt)
+            x, yy, phi = motion_linearised(model, params, mean[0], mean[1], mean[2], control[0], control[1], dt, jac)
             out_poses[i, 0], out_poses[i, 1], out_poses[i, 2] = x, yy, wrap(phi)
-            motion_jacobian(model, params, mean[2], control[0], control[1], dt, jac)
             linear_moments(aug, jac, cross, out_covs[i])
             continue
         offsets(lows[i], unit, mean, points, dev)
@@ -150,7 +150,7 @@ def proposal_update(poses, pose_covs, means, covs, z, noise, unit, wm, wc, symme
     z_cov = np.empty((2, 2))
     cross = np.empty((n, 2))
     jac = np.empty((2, n))
-    lows = np.zeros((n_particles, n, n))
+    lows = np.zeros((0 if linear else n_particles, n, n))
     if not linear:
         joints = np.zeros((n_particles, n, n))
         for i in range(n_particles):
@@ -195,7 +195,7 @@ def landmark_update(poses, means, covs, z, noise, unit, wm, wc, symmetric, linea
     z_cov = np.empty((2, 2))
     cross = np.empty((2, 2))
     jac = np.empty((2, 5))
-    lows = np.zeros((n_particles, 2, 2))
+    lows = np.zeros((0 if linear else n_particles, 2, 2))
     if not linear and not batch_sqrt(covs, lows):
         return out_means, out_covs, loglik, False
     for i in range(n_particles):
@@ -266,14 +266,15 @@ def landmark_init(poses, z, noise, unit, wm, wc, linear):
 
 
 @njit(cache=True)
-def motion_sample(poses, controls, dt, model, params):
-    """FastSLAM 1.0: each particle moved with its own (already noisy) control (N, 2)."""
+def motion_sample(poses, normals, control_sqrt, scale, control, dt, model, params):
+    """FastSLAM 1.0: each particle moved with its own control u + scale Q^1/2 w_i (``normals`` w_i, (N, 2))."""
     n_particles = poses.shape[0]
     out = np.empty((n_particles, 3))
     for i in range(n_particles):
-        out[i, 0], out[i, 1], out[i, 2] = motion(
-            model, params, poses[i, 0], poses[i, 1], poses[i, 2], controls[i, 0], controls[i, 1], dt
-        )
+        w0, w1 = normals[i, 0], normals[i, 1]
+        v = control[0] + scale * (w0 * control_sqrt[0, 0] + w1 * control_sqrt[0, 1])
+        g = control[1] + scale * (w0 * control_sqrt[1, 0] + w1 * control_sqrt[1, 1])
+        out[i, 0], out[i, 1], out[i, 2] = motion(model, params, poses[i, 0], poses[i, 1], poses[i, 2], v, g, dt)
     return out
 
 

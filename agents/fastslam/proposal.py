@@ -59,10 +59,14 @@ class MotionSampling:
 
     def predict(self, ps: ParticleSet, control: np.ndarray, dt: float, rng: np.random.Generator) -> None:
         """s_i <- f(s_i, u + sqrt(dt_nominal / dt) Q^1/2 w_i, dt) (white noise in continuous time)."""
-        noise = rng.standard_normal((ps.n, control.size)) @ self._control_sqrt.T
-        controls = control + math.sqrt(self.nominal_dt / dt) * noise
-        moved = None if self.compiled is None else self.compiled.motion_sample(ps.poses, controls, dt)
-        ps.poses = self.motion_model.step(ps.poses, controls, dt) if moved is None else moved
+        normals = rng.standard_normal((ps.n, control.size))
+        scale = math.sqrt(self.nominal_dt / dt)
+        if self.compiled is not None:
+            moved = self.compiled.motion_sample(ps.poses, normals, self._control_sqrt, scale, control, dt)
+            if moved is not None:
+                ps.poses = moved
+                return
+        ps.poses = self.motion_model.step(ps.poses, control + scale * (normals @ self._control_sqrt.T), dt)
 
     def update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> None:
         """No proposal: nothing to update, no weight term."""

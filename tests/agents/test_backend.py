@@ -150,7 +150,7 @@ def test_a_rule_or_model_the_kernels_do_not_know_runs_in_numpy():
     compiled = CompiledSteps(Plan(OwnRule(), OwnRule(), OwnRule(), OwnRule()), OwnModel(), RangeBearingModel())
     assert compiled.rules == dict.fromkeys(compiled.rules)
     assert compiled.predict(np.zeros((2, 3)), np.zeros((2, 3, 3)), np.ones(2), Q, 0.1) is None
-    assert compiled.motion_sample(np.zeros((2, 3)), np.ones((2, 2)), 0.1) is None
+    assert compiled.motion_sample(np.zeros((2, 3)), np.ones((2, 2)), np.eye(2), 1.0, np.ones(2), 0.1) is None
 
 
 def test_backend_setting_is_validated_and_defaults_to_numba(paper41_log):

@@ -223,19 +223,20 @@ def test_hidden_ids_keep_the_truth_in_info():
         n = int(obs_h["mask"].sum())
         assert n == int(obs_p["mask"].sum())
         assert np.all(obs_h["landmark_ids"][:n] == -1)
-        assert sorted(info_h["scan_true_ids"]) == sorted(obs_p["landmark_ids"][:n])
-        np.testing.assert_array_equal(info_p["scan_true_ids"], obs_p["landmark_ids"][:n])
+        assert sorted(info_h["scan_true_ids"][:n]) == sorted(obs_p["landmark_ids"][:n])
+        np.testing.assert_array_equal(info_p["scan_true_ids"][:n], obs_p["landmark_ids"][:n])
+        assert np.all(info_p["scan_true_ids"][n:] == -1)
 
 
 def test_clutter_rate_and_slots():
     env = LandmarkSLAMEnv(sensor={"clutter_rate": 1.5, "clutter_slots": 12})
     assert env.observation_space["ranges"].shape == (41 + 12,)
     scans = scans_of(env, 3, 8 * 600)
-    clutter = np.array([np.sum(info["scan_true_ids"] == -1) for _, info in scans])
+    clutter = np.array([np.sum(info["scan_true_ids"][: int(obs["mask"].sum())] == -1) for obs, info in scans])
     assert clutter.mean() == pytest.approx(1.5, abs=4 * np.sqrt(1.5 / len(scans)))
     for obs, info in scans:
         n = int(obs["mask"].sum())
-        false = info["scan_true_ids"] == -1
+        false = info["scan_true_ids"][:n] == -1
         assert np.all(obs["landmark_ids"][:n][false] == -1)
         assert np.all(obs["ranges"][:n][false] < 30.0 + 0.5)
         assert np.all(np.abs(obs["bearings"][:n][false]) <= np.pi / 2 + 0.05)

@@ -249,6 +249,18 @@ def test_slam_compare_runs_a_dataset(tmp_path, utias_excerpt):
     assert summary["noise"]["utias"]["agents"]["hybrid"]["position_error_mean"] >= 0
 
 
+def test_quick_on_utias_runs_two_robots(tmp_path, utias_excerpt):
+    import shutil
+
+    for part in ("Groundtruth", "Measurement", "Odometry"):  # the excerpt has robot 1 only: robot 2 is its copy
+        shutil.copy(utias_excerpt / f"Robot1_{part}.dat", utias_excerpt / f"Robot2_{part}.dat")
+    out = tmp_path / "quick"
+    code = main(["--dataset", "utias", "--path", str(utias_excerpt), "--quick", "--agents", "fastslam2",
+                 "--out", str(out), "--jobs", "1", "--no-progress"])  # fmt: skip
+    assert code == 0
+    assert json.loads((out / "summary.json").read_text())["runs"] == 2
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -24,6 +24,25 @@ def test_sim_run_writes_metrics_and_picture(tmp_path, tiny_scenario):
     assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.parametrize("fmt", ["tum", "csv"])
+def test_export_writes_each_path_and_map_and_the_truth(tmp_path, tiny_scenario, fmt):
+    out = tmp_path / "run"
+    code = main(["--scenario", tiny_scenario, "--compare", "deadreckoning", "fastslam2", "--particles", "20",
+                 "--export", fmt, "--out", str(out)])  # fmt: skip
+    assert code == 0
+    path_name = "{}.tum" if fmt == "tum" else "{}_path.csv"
+    steps = json.loads((out / "metrics.json").read_text())["steps"]
+    for name in ("deadreckoning", "fastslam2", "truth"):
+        rows = np.loadtxt(out / "export" / path_name.format(name), delimiter=None if fmt == "tum" else ",",
+                          skiprows=0 if fmt == "tum" else 1)  # fmt: skip
+        assert rows.shape == (steps, 8 if fmt == "tum" else 4)
+        assert np.all(np.diff(rows[:, 0]) > 0)
+    estimated = np.loadtxt(out / "export" / "fastslam2_map.csv", delimiter=",", skiprows=1)
+    assert estimated.shape == (8, 6) and np.all(estimated[:, 3] > 0)  # the variances are written
+    truth = np.loadtxt(out / "export" / "truth_map.csv", delimiter=",", skiprows=1, usecols=(0, 1, 2))
+    assert truth.shape == (8, 3)
+
+
 def test_hidden_ids_default_to_ml_association(tmp_path, tiny_scenario):
     out = tmp_path / "run"
     assert main(["--scenario", tiny_scenario, "--hide-ids", "--particles", "20", "--out", str(out)]) == 0
