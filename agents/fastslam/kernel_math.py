@@ -144,6 +144,20 @@ def motion(model: int, params: np.ndarray, x: float, y: float, phi: float, v: fl
     )
 
 
+@njit(cache=True, inline="always")
+def _bicycle_jacobian(c: float, s: float, sin_g: float, v: float, g: float, dt: float, wheelbase: float,
+                      jac: np.ndarray) -> None:  # fmt: skip
+    """The bicycle's entries of d pose' / d [pose; control] from cos and sin of G + phi and sin G."""
+    jac[0, 2] = -v * dt * s
+    jac[1, 2] = v * dt * c
+    jac[0, 3] = dt * c
+    jac[0, 4] = -v * dt * s
+    jac[1, 3] = dt * s
+    jac[1, 4] = v * dt * c
+    jac[2, 3] = dt * sin_g / wheelbase
+    jac[2, 4] = v * dt * math.cos(g) / wheelbase
+
+
 @njit(cache=True)
 def motion_jacobian(model: int, params: np.ndarray, phi: float, v: float, g: float, dt: float, jac: np.ndarray):
     """d pose' / d [pose; control] (3, 5) into ``jac`` (agents.models' Jacobians)."""
@@ -151,15 +165,7 @@ def motion_jacobian(model: int, params: np.ndarray, phi: float, v: float, g: flo
     jac[0, 0] = jac[1, 1] = jac[2, 2] = 1.0
     if model == BICYCLE:
         a = g + phi
-        c, s = math.cos(a), math.sin(a)
-        jac[0, 2] = -v * dt * s
-        jac[1, 2] = v * dt * c
-        jac[0, 3] = dt * c
-        jac[0, 4] = -v * dt * s
-        jac[1, 3] = dt * s
-        jac[1, 4] = v * dt * c
-        jac[2, 3] = dt * math.sin(g) / params[0]
-        jac[2, 4] = v * dt * math.cos(g) / params[0]
+        _bicycle_jacobian(math.cos(a), math.sin(a), math.sin(g), v, g, dt, params[0], jac)
     elif model == UNICYCLE:
         c, s = math.cos(phi), math.sin(phi)
         jac[0, 2] = -v * dt * s
@@ -352,12 +358,5 @@ def motion_linearised(model: int, params: np.ndarray, x: float, y: float, phi: f
     step = v * dt
     jac[:, :] = 0.0
     jac[0, 0] = jac[1, 1] = jac[2, 2] = 1.0
-    jac[0, 2] = -v * dt * s
-    jac[1, 2] = v * dt * c
-    jac[0, 3] = dt * c
-    jac[0, 4] = -v * dt * s
-    jac[1, 3] = dt * s
-    jac[1, 4] = v * dt * c
-    jac[2, 3] = dt * sin_g / wheelbase
-    jac[2, 4] = v * dt * math.cos(g) / wheelbase
+    _bicycle_jacobian(c, s, sin_g, v, g, dt, wheelbase, jac)
     return x + step * c, y + step * s, wrap(phi + step * sin_g / wheelbase)

@@ -23,6 +23,11 @@ the caller runs the numpy code for that call, so the repair policy and its
 counts live in one place. The random numbers are drawn by the caller with the
 filter's generator, in the numpy backend's order.
 
+The kernels compile once per machine into numba's on-disk cache
+(``__pycache__``). That cache does not notice a change in the functions a
+kernel calls from :mod:`agents.fastslam.kernel_math`: after editing that module,
+delete ``agents/fastslam/__pycache__`` (a fresh install compiles anew).
+
 Motion models are numbered: 0 the bicycle, 1 the unicycle, 2 the Victoria Park
 truck; ``params`` holds (wheelbase L, encoder offset H, laser a, laser b) [m]
 (only L for the bicycle).

@@ -21,6 +21,7 @@ from agents.replay import record
 
 pytest.importorskip("numba")
 
+
 class ShiftedCubature(CubatureRule):
     """A point rule whose weighted offsets do not cancel (exercises the kernels' non-symmetric branch)."""
 
