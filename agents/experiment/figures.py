@@ -19,6 +19,9 @@ from agents.experiment.spec import ExperimentSpec
 from agents.experiment.store import TaskRecord
 from slam_env.render import ellipse_points
 
+#: The trajectory figure draws each landmark's 2-sigma ellipse this many times larger.
+ELLIPSE_MAGNIFICATION = 10.0
+
 __all__ = ["run_trajectory_figure", "write_figures"]
 
 
@@ -48,7 +51,7 @@ def _error_figure(spec: ExperimentSpec, records: list[TaskRecord], noise: str, k
         ax.plot(times, mean, label=f"{name} ({len(series)} runs)")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{label} [m]")
-    ax.set_title(f"{label}, {noise} noise: mean over runs with 95% band")
+    ax.set_title(f"{label}, {noise} noise: mean over runs, band mean +/- 1.96 SE")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:  # nothing to label when every run of this noise failed
         ax.legend()
@@ -75,7 +78,8 @@ def _trajectory_figure(spec: ExperimentSpec, record: TaskRecord) -> Figure:
             sel = ids < len(means)
             m = means[ids[sel]]
             ax.plot(m[:, 0], m[:, 1], "+", color=line.get_color(), ms=7)
-            for ring in ellipse_points(m, covs[sel], n_sigma=2.0, n=36):
+            # 2-sigma ellipses are a few centimetres: drawn magnified so that they show, and labelled so
+            for ring in ellipse_points(m, covs[sel], n_sigma=2.0 * ELLIPSE_MAGNIFICATION, n=36):
                 ax.plot(*np.vstack([ring, ring[:1]]).T, color=line.get_color(), lw=0.6)
         particles = record.array(i, "particles")
         if particles is not None:
@@ -83,7 +87,10 @@ def _trajectory_figure(spec: ExperimentSpec, record: TaskRecord) -> Figure:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{record.group} noise, seed {record.index}: estimates with 2-sigma landmark ellipses")
+    ax.set_title(
+        f"{record.group} noise, seed {record.index}: estimates; landmark 2-sigma ellipses "
+        f"magnified {ELLIPSE_MAGNIFICATION:g}x"
+    )
     ax.legend(loc="center", fontsize=8)
     fig.tight_layout()
     return fig

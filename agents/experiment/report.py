@@ -36,6 +36,8 @@ CSV_FIELDS = (
 )
 BOOTSTRAP_SEED = 20_240_601
 HYBRID = "hybrid"
+#: Fewer runs than this per noise level give no verdict: a paired interval from so few runs says little.
+MIN_VERDICT_RUNS = 10
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -154,10 +156,20 @@ def diagnostics(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, An
     return out
 
 
+def _interval(ci: list[float] | tuple[float, float], runs: int) -> str:
+    """'(lo-hi)', or '(one run)' where a single run gives no interval."""
+    return "(one run)" if runs < 2 else f"({ci[0]:.3f}-{ci[1]:.3f})"
+
+
 def verdict(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
-    """Plain sentences on the seed paper's claim, computed from the numbers."""
+    """Plain sentences on the seed paper's claim, computed from the numbers.
+
+    With fewer than :data:`MIN_VERDICT_RUNS` runs per noise level the means are
+    reported but no verdict is drawn.
+    """
     if HYBRID not in spec.agents or len(spec.agents) < 2:
         return ["The hybrid was not compared with another estimator, so the paper's claim is not tested here."]
+    runs = int(summary["runs"])
     lines = []
     holds_everywhere = True
     stem = position_metric(spec)[1]
@@ -183,23 +195,34 @@ def verdict(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
                 (resolved if hi < 0 else unresolved).append(other)
             lowest = best == HYBRID
             holds_everywhere &= lowest and not unresolved
-            standing = "the lowest mean" if lowest else f"not the lowest mean ({best}: {means[best]:.3f} m)"
-            text = f"- {noise} noise, {label} error: the hybrid has {standing}, {means[HYBRID]:.3f} m."
-            if resolved:
-                text += (
-                    f" Its advantage over {', '.join(resolved)} is outside the run-to-run spread (95% paired CI < 0)."
+            if lowest:
+                text = f"- {noise} noise, {label} error: the hybrid has the lowest mean, {means[HYBRID]:.3f} m."
+            else:
+                text = (
+                    f"- {noise} noise, {label} error: {best} has the lowest mean, {means[best]:.3f} m; "
+                    f"the hybrid's is {means[HYBRID]:.3f} m."
                 )
-            if unresolved:
-                text += (
-                    f" Against {', '.join(unresolved)} the paired 95% CI of the difference does not exclude"
-                    " 'not better'."
-                )
+            if runs >= MIN_VERDICT_RUNS:
+                if resolved:
+                    text += (
+                        f" The hybrid is better than {', '.join(resolved)} by more than the run-to-run spread "
+                        "(the 95% interval of the paired difference lies below zero)."
+                    )
+                if unresolved:
+                    text += (
+                        f" Against {', '.join(unresolved)} the 95% interval of the paired difference includes zero"
+                        " or lies above it: these runs do not show the hybrid to be better."
+                    )
             lines.append(text)
-    head = (
-        "**Verdict: the paper's claim holds** in this experiment."
-        if holds_everywhere
-        else "**Verdict: the paper's claim is not confirmed** by this experiment."
-    )
+    if runs < MIN_VERDICT_RUNS:
+        head = (
+            f"**No verdict:** {runs} run(s) per noise level, fewer than the {MIN_VERDICT_RUNS} this report needs "
+            "before it compares estimators; the means below are for orientation only."
+        )
+    elif holds_everywhere:
+        head = "**Verdict: the paper's claim holds** in this experiment."
+    else:
+        head = "**Verdict: the paper's claim is not confirmed** by this experiment."
     return [head, "", *lines]
 
 
@@ -246,9 +269,10 @@ def summary_table(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
     for noise, block in summary["noise"].items():
         for name, v in block["agents"].items():
             p, lm = v[f"{stem}_ci95"], v["landmark_error_ci95"]
+            runs = int(summary["runs"])
             rows.append(
-                f"| {noise} | {name} | {v[f'{stem}_mean']:.3f} ({p[0]:.3f}-{p[1]:.3f}) "
-                f"| {v['landmark_error_mean']:.3f} ({lm[0]:.3f}-{lm[1]:.3f}) | {v['nees_mean']:.1f} "
+                f"| {noise} | {name} | {v[f'{stem}_mean']:.3f} {_interval(p, runs)} "
+                f"| {v['landmark_error_mean']:.3f} {_interval(lm, runs)} | {v['nees_mean']:.1f} "
                 f"| {v['wall_time_s_mean']:.2f} |"
             )
     return rows
@@ -268,7 +292,8 @@ def report_markdown(
         "",
         f"{summary['runs']} runs per noise level, {spec.particles} particles, agents: "
         f"{', '.join(spec.agents)}; first seed or robot {spec.indices[0]}. Errors are metres, time-averaged over "
-        "each run, then averaged over runs; intervals are 95% percentile-bootstrap intervals over runs.",
+        "each run, then averaged over runs. The tables' intervals are 95% percentile-bootstrap intervals of the "
+        "mean over runs; the figures' bands are the mean +/- 1.96 standard errors over runs at each time.",
         "",
         *summary_table(spec, summary),
         "",

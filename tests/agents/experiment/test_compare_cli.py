@@ -87,11 +87,52 @@ def test_csv_has_a_row_per_run(quick_run):
     assert summary["noise"]["low"]["agents"]["hybrid"]["position_error_mean"] == pytest.approx(np.mean(hybrid_low))
 
 
-def test_report_has_a_verdict_and_runs_needed(quick_run):
+def test_report_of_few_runs_draws_no_verdict(quick_run):
     out, _ = quick_run
     text = (out / "report.md").read_text()
-    assert "Verdict" in text and "runs needed" in text and "repairs" in text
+    assert "**No verdict:** 3 run(s) per noise level" in text
+    assert "Verdict:" not in text and "better than" not in text and "run-to-run spread" not in text
+    assert "runs needed" in text and "repairs" in text
+    assert "percentile-bootstrap" in text and "1.96 standard errors" in text  # both interval methods named
     assert "![path_error_low.png](path_error_low.png)" in text
+
+
+def _summary(runs: int, hybrid: float, other: float, diff_ci: tuple[float, float]) -> dict:
+    agent = lambda m: {"position_error_mean": m, "landmark_error_mean": m}  # noqa: E731
+    paired = {"fastslam2-hybrid": {"position_error_diff_ci95": [-x for x in diff_ci[::-1]],
+                                   "landmark_error_diff_ci95": [-x for x in diff_ci[::-1]]}}  # fmt: skip
+    return {"runs": runs, "noise": {"low": {"agents": {"fastslam2": agent(other), "hybrid": agent(hybrid)},
+                                            "paired": paired}}}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("runs", "hybrid", "other", "diff_ci", "head", "phrase"),
+    [
+        (10, 0.5, 0.7, (-0.3, -0.1), "the paper's claim holds", "better than fastslam2 by more than"),
+        (10, 0.5, 0.7, (-0.3, 0.1), "not confirmed", "includes zero or lies above it"),
+        (10, 0.8, 0.7, (0.05, 0.15), "not confirmed", "fastslam2 has the lowest mean, 0.700 m; the hybrid's is 0.800"),
+        (3, 0.5, 0.7, (-0.3, -0.1), "No verdict", "the hybrid has the lowest mean, 0.500 m."),
+    ],
+)
+def test_verdict_sentences(runs, hybrid, other, diff_ci, head, phrase):
+    from types import SimpleNamespace
+
+    from agents.experiment.report import verdict
+
+    spec = SimpleNamespace(agents=("fastslam2", "hybrid"), aligned=False)
+    lines = verdict(spec, _summary(runs, hybrid, other, diff_ci))
+    assert head in lines[0]
+    assert all(phrase in line for line in lines[2:])
+    if runs < 10:
+        assert not any("better than" in line or "interval" in line for line in lines[2:])
+
+
+def test_one_run_prints_no_interval(tmp_path, tiny_scenario):
+    out = tmp_path / "one"
+    args = ["--scenario", tiny_scenario, "--runs", "1", "--particles", "10", "--agents", "fastslam2", "hybrid"]
+    assert main([*args, "--noise", "low", "--jobs", "1", "--out", str(out), "--no-progress"]) == 0
+    table = [line for line in (out / "report.md").read_text().splitlines() if line.startswith("| low |")]
+    assert len(table) >= 2 and all(line.count("(one run)") == 2 for line in table[:2])  # the summary table first
 
 
 def without_wall_time(summary):
