@@ -179,6 +179,7 @@ class RunResult:
     truth_rejected: int = 0
     landmarks_within_1m: float = float("nan")
     real_time_factor: float = float("nan")
+    landmark_nees_mean: float = float("nan")
 
     @property
     def position_error_mean(self) -> float:
@@ -210,6 +211,12 @@ class RunResult:
         """Mean pose NEES over the scans (3 for a consistent filter)."""
         return finite_mean(self.nees)
 
+    @property
+    def nees_median(self) -> float:
+        """Median pose NEES over the scans (a few huge values dominate the mean)."""
+        finite = self.nees[np.isfinite(self.nees)]
+        return float(np.median(finite)) if finite.size else float("nan")
+
     def metrics(self) -> dict[str, float]:
         """The scalar scores an experiment stores for this run (JSON-able; NaN where undefined)."""
         return {
@@ -219,6 +226,8 @@ class RunResult:
             "landmark_error_mean": self.landmark_error_mean,
             "landmark_error_final": self.final_landmark_error,
             "nees_mean": self.nees_mean,
+            "nees_median": self.nees_median,
+            "landmark_nees_mean": self.landmark_nees_mean,
             "wall_time_s": self.wall_time_s,
             "ate_m": self.ate_m,
             "ate_median_m": self.ate_median_m,
@@ -241,6 +250,21 @@ def _pose_nees(error: np.ndarray, cov: np.ndarray) -> float:
     keep = values > 1e-12 * max(values[-1], 1e-300)
     projected = vectors.T @ error
     return float(np.sum(projected[keep] ** 2 / values[keep]))
+
+
+def _landmark_nees(est: Any, rows: np.ndarray, truth: np.ndarray) -> float:
+    """Mean over the final map's landmarks of e^T Sigma^-1 e (2 for a consistent filter), e the error of the
+    estimate ``rows`` against ``truth``; Sigma is the reported mixture covariance, solved, not inverted
+    (NaN without covariances or landmarks)."""
+    covs = np.asarray(getattr(est, "landmark_covs", np.zeros((0, 2, 2))))
+    if not len(rows) or covs.shape != (len(est.landmark_means), 2, 2):
+        return float("nan")
+    error = est.landmark_means[rows] - truth
+    try:
+        solved = np.linalg.solve(covs[rows], error[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a degenerate covariance: no consistency figure rather than a huge one
+        return float("nan")
+    return float(np.mean(np.sum(error * solved, axis=1)))
 
 
 def _landmark_error_series(log: Any, trace: Trace, by_id: bool) -> np.ndarray:
@@ -297,15 +321,17 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
             nees_times.append(log.times[step])
     landmarks = np.full((len(true_lms), 2), np.nan)
     ids = np.asarray(est.landmark_ids)
+    rows, cols = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)  # estimate k <-> true landmark
     if by_id:
-        sel = ids < len(true_lms)
-        landmarks[ids[sel]] = est.landmark_means[sel]
+        rows = np.flatnonzero(ids < len(true_lms))
+        cols = ids[rows]
     elif len(est.landmark_means) and len(true_lms):  # each true landmark's optimally assigned estimate
         from scipy.optimize import linear_sum_assignment
 
         cost = np.linalg.norm(est.landmark_means[:, None] - true_lms[None], axis=-1)
         rows, cols = linear_sum_assignment(cost)
-        landmarks[cols] = est.landmark_means[rows]
+    landmarks[cols] = est.landmark_means[rows]
+    landmark_nees = _landmark_nees(est, rows, true_lms[cols]) if same_frame else float("nan")
     truth = log.true_poses[:, :2]
     has_truth, rejected = scored_truth(log)
     aligned: dict[str, Any] = {"truth_rejected": rejected}
@@ -347,5 +373,6 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
         map_ospa=map_ospa,
         truth_points=int(has_truth.sum()),
         real_time_factor=float((log.times[-1] - log.start_time) / max(trace.wall_time_s, 1e-9)),
+        landmark_nees_mean=landmark_nees,
         **aligned,
     )

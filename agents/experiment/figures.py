@@ -22,7 +22,7 @@ from slam_env.render import ellipse_points
 #: The trajectory figure draws each landmark's 2-sigma ellipse this many times larger.
 ELLIPSE_MAGNIFICATION = 10.0
 
-__all__ = ["run_trajectory_figure", "write_figures"]
+__all__ = ["nees_band", "run_trajectory_figure", "write_figures"]
 
 
 def _save(fig: Figure, path: Path) -> None:
@@ -96,8 +96,49 @@ def _trajectory_figure(spec: ExperimentSpec, record: TaskRecord) -> Figure:
     return fig
 
 
+def nees_band(dof: int, runs: int, probability: float = 0.95) -> tuple[float, float]:
+    """The interval that the mean over ``runs`` of a consistent filter's NEES (``dof`` degrees of freedom)
+    falls in with ``probability``: the chi-square quantiles of runs * dof degrees of freedom, over runs."""
+    from scipy.stats import chi2
+
+    tail = (1.0 - probability) / 2.0
+    return float(chi2.ppf(tail, dof * runs) / runs), float(chi2.ppf(1.0 - tail, dof * runs) / runs)
+
+
+def _nees_figure(spec: ExperimentSpec, records: list[TaskRecord], noise: str) -> Figure | None:
+    """Pose NEES one step before each scan: mean and median over runs, log scale, with the 95% band."""
+    fig = Figure(figsize=(7.5, 4.2))
+    ax = fig.subplots()
+    runs = [r for r in records if r.group == noise]
+    counts = []
+    for i, name in enumerate(spec.agents):
+        series = [r.array(i, "nees") for r in runs if r.array(i, "nees") is not None and len(r.array(i, "nees"))]
+        if not series:
+            continue
+        length = min(len(s) for s in series)
+        stack = np.vstack([s[:length] for s in series])
+        times = next(r.array(i, "nees_times") for r in runs if r.array(i, "nees_times") is not None)[:length]
+        (line,) = ax.plot(times, np.mean(stack, axis=0), lw=1, label=f"{name}: mean of {len(series)} runs")
+        ax.plot(times, np.median(stack, axis=0), lw=1, ls="--", color=line.get_color(), label=f"{name}: median")
+        counts.append(len(series))
+    if not counts:
+        return None
+    low, high = nees_band(3, min(counts))
+    ax.axhspan(low, high, color="k", alpha=0.12, label=f"95% band of a consistent mean ({low:.2f}-{high:.2f})")
+    ax.axhline(3.0, color="k", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("pose NEES (3 dof)")
+    ax.set_title(f"pose NEES before each scan, {noise} noise")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def write_figures(spec: ExperimentSpec, records: list[TaskRecord], out: Path) -> list[str]:
-    """Write path_error_<noise>.png, landmark_error_<noise>.png, trajectory_<noise>.png; return the names."""
+    """Write path_error_<noise>.png, landmark_error_<noise>.png, nees_<noise>.png (where the truth gives a
+    NEES) and trajectory_<noise>.png; return the names."""
     names = []
     for noise in spec.groups:
         runs = [r for r in records if r.group == noise]
@@ -109,6 +150,10 @@ def write_figures(spec: ExperimentSpec, records: list[TaskRecord], out: Path) ->
         ):
             _save(_error_figure(spec, records, noise, key, label), out / f"{stem}_{noise}.png")
             names.append(f"{stem}_{noise}.png")
+        nees = _nees_figure(spec, records, noise)
+        if nees is not None:
+            _save(nees, out / f"nees_{noise}.png")
+            names.append(f"nees_{noise}.png")
         _save(_trajectory_figure(spec, runs[0]), out / f"trajectory_{noise}.png")
         names.append(f"trajectory_{noise}.png")
     return names

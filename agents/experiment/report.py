@@ -57,6 +57,39 @@ def _per_agent(records: list[TaskRecord], noise: str, index: int, metric: str) -
     return np.asarray(values, dtype=np.float64)
 
 
+def _median(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(np.median(finite)) if finite.size else math.nan
+
+
+def consistency_section(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
+    """The NEES table and what its numbers mean."""
+    from agents.experiment.figures import nees_band
+
+    runs = max(int(summary["runs"]), 1)
+    pose_band, landmark_band = nees_band(3, runs), nees_band(2, runs)
+    lines = [
+        "NEES is e^T P^-1 e: the squared estimation error measured in the filter's own covariance. For a "
+        "consistent filter it averages the state dimension, 3 for the pose (x, y, heading) and 2 for a "
+        f"landmark; at one scan (one landmark) the mean over {runs} runs of a consistent filter falls in "
+        f"{pose_band[0]:.2f}-{pose_band[1]:.2f} (pose; the figures' band) and "
+        f"{landmark_band[0]:.2f}-{landmark_band[1]:.2f} (landmark) 95% of the time, and the table's averages "
+        "over scans and landmarks lie closer to 3 and 2 still. Values far above "
+        "mean the filter is overconfident: its covariance is smaller than its error. The pose NEES is taken one "
+        "step before each scan (the median over a run's scans beside the mean, which a few scans dominate); the "
+        "landmark NEES is over the final map. The figures `nees_<noise>.png` show it over time.",
+        "",
+        "| noise | agent | pose NEES mean | pose NEES median (of run medians) | landmark NEES (final map) |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for noise, block in summary["noise"].items():
+        for name, v in block["agents"].items():
+            lines.append(
+                f"| {noise} | {name} | {v['nees_mean']:.1f} | {v['nees_median']:.1f} | {v['landmark_nees_mean']:.1f} |"
+            )
+    return lines
+
+
 def position_metric(spec: ExperimentSpec) -> tuple[str, str, str]:
     """(stored metric, summary key stem, label) of the path error this experiment is summarised by.
 
@@ -90,6 +123,8 @@ def summarise(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, Any]
                 "landmark_error_mean": finite_mean(lm),
                 "landmark_error_ci95": list(bootstrap_ci(lm, **ci)),
                 "nees_mean": finite_mean(_per_agent(records, noise, i, "nees_mean")),
+                "nees_median": _median(_per_agent(records, noise, i, "nees_median")),
+                "landmark_nees_mean": finite_mean(_per_agent(records, noise, i, "landmark_nees_mean")),
                 "wall_time_s_mean": finite_mean(_per_agent(records, noise, i, "wall_time_s")),
             }
         paired = {}
@@ -300,6 +335,10 @@ def report_markdown(
         "## The paper's claim",
         "",
         *verdict(spec, summary),
+        "",
+        "## Consistency",
+        "",
+        *consistency_section(spec, summary),
         "",
         "## How many runs would resolve each difference",
         "",

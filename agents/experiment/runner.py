@@ -83,6 +83,8 @@ def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
                     f"agent{position}.landmark_means": np.asarray(est.landmark_means),
                     f"agent{position}.landmark_covs": np.asarray(est.landmark_covs),
                     f"agent{position}.particles": np.asarray(est.particle_poses),
+                    f"agent{position}.nees": result.nees,
+                    f"agent{position}.nees_times": result.nees_times,
                 }
             )
         except Exception as err:  # one agent failing must not stop the others

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 import agents
 from agents.evaluation import evaluate, truth_in_estimator_frame
@@ -73,3 +74,26 @@ def test_aligned_metrics_leave_the_jump_out(paper41_log):
     assert dirty.truth_rejected == 1 and clean.truth_rejected == 0
     assert dirty.truth_points == clean.truth_points - 1
     assert abs(dirty.ate_m - clean.ate_m) < 0.01 and dirty.ate_median_m <= dirty.ate_m * 1.5
+
+
+def test_landmark_nees_is_the_error_in_the_reported_covariance():
+    from types import SimpleNamespace
+
+    from agents.evaluation import _landmark_nees
+
+    est = SimpleNamespace(
+        landmark_means=np.array([[1.0, 0.0], [0.0, 2.0]]),
+        landmark_covs=np.array([np.diag([0.25, 1.0]), np.diag([1.0, 4.0])]),
+    )
+    truth = np.zeros((2, 2))
+    # (1^2 / 0.25 + 0) and (0 + 2^2 / 4): 4 and 1
+    assert _landmark_nees(est, np.array([0, 1]), truth) == pytest.approx(2.5)
+    assert np.isnan(_landmark_nees(est, np.zeros(0, dtype=int), truth[:0]))
+
+
+def test_a_run_reports_the_median_and_landmark_nees(paper41_log):
+    result = agents.replay(agents.make("fastslam2", paper41_log, n_particles=20, seed=1), paper41_log)
+    m = result.metrics()
+    assert m["nees_median"] == pytest.approx(float(np.median(result.nees)))
+    assert 0 < m["nees_median"] <= m["nees_mean"]  # a few scans dominate the mean
+    assert np.isfinite(m["landmark_nees_mean"]) and m["landmark_nees_mean"] > 0

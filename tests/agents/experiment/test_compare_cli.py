@@ -21,6 +21,8 @@ AGENT_KEYS = {
     "landmark_error_mean",
     "landmark_error_ci95",
     "nees_mean",
+    "nees_median",
+    "landmark_nees_mean",
     "wall_time_s_mean",
 }
 PAIR_KEYS = {
@@ -52,7 +54,7 @@ def test_every_file_is_written(quick_run):
     for name in ("runs.csv", "summary.json", "report.md", "config.json", "diagnostics.json"):
         assert (out / name).stat().st_size > 0
     for noise in ("low", "high"):
-        for stem in ("path_error", "landmark_error", "trajectory"):
+        for stem in ("path_error", "landmark_error", "nees", "trajectory"):
             width, height = png_size(out / f"{stem}_{noise}.png")
             assert width >= 500 and height >= 400
         assert len(list((out / "runs" / noise).glob("seed_*.npz"))) == 3
@@ -95,6 +97,28 @@ def test_report_of_few_runs_draws_no_verdict(quick_run):
     assert "runs needed" in text and "repairs" in text
     assert "percentile-bootstrap" in text and "1.96 standard errors" in text  # both interval methods named
     assert "![path_error_low.png](path_error_low.png)" in text
+
+
+def test_report_explains_the_nees_with_its_band(quick_run):
+    out, _ = quick_run
+    text = (out / "report.md").read_text()
+    section = text[text.index("## Consistency") : text.index("## How many runs")]
+    assert "3 for the pose" in section and "0.90-6.34 (pose; the figures' band)" in section  # chi2(9) / 3
+    summary = json.loads((out / "summary.json").read_text())
+    rows = [line for line in section.splitlines() if line.startswith("| low | hybrid |")]
+    assert rows == [
+        f"| low | hybrid | {summary['noise']['low']['agents']['hybrid']['nees_mean']:.1f} "
+        f"| {summary['noise']['low']['agents']['hybrid']['nees_median']:.1f} "
+        f"| {summary['noise']['low']['agents']['hybrid']['landmark_nees_mean']:.1f} |"
+    ]
+
+
+def test_nees_band_is_the_chi_square_interval():
+    from agents.experiment.figures import nees_band
+
+    assert nees_band(3, 1) == pytest.approx((0.2158, 9.3484), abs=1e-4)
+    low, high = nees_band(2, 100)
+    assert low < 2.0 < high and high - low < 0.8 < nees_band(2, 10)[1] - nees_band(2, 10)[0]  # narrows with runs
 
 
 def _summary(runs: int, hybrid: float, other: float, diff_ci: tuple[float, float]) -> dict:
