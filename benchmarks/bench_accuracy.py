@@ -1,7 +1,7 @@
 """Accuracy of every preset on paper41: 10 seeds x {low, high} noise, 100 particles.
 
 Run: ``python benchmarks/bench_accuracy.py [--seeds 10] [--jobs 2]``; writes
-benchmarks/results/accuracy.json and prints a table. The slow end-to-end test
+benchmarks/results/local/accuracy.json and prints a table. The slow end-to-end test
 (tests/agents/test_end_to_end.py) bounds three of these seeds by the figures
 measured here, with a margin.
 """

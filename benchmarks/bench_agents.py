@@ -8,7 +8,7 @@ before any timing, and that time is reported on its own (``compile_s``).
 peak memory (``peak_rss_mb``) is its own.
 
 Run: ``python benchmarks/bench_agents.py [--particles 100 1000] [--backends numpy numba] [--big 10000]``;
-writes benchmarks/results/agents.json and prints a Markdown table. Run it on an
+writes benchmarks/results/local/agents.json and prints a Markdown table. Run it on an
 idle machine: it uses one core.
 """
 

@@ -14,7 +14,7 @@ ratio of the ML and known means is reported with the standard error of the
 paired per-run differences.
 
 Run: ``python benchmarks/bench_association.py [--seeds 10] [--repeats 5] [--jobs 2]``;
-writes benchmarks/results/association.json. tests/agents/test_association.py
+writes benchmarks/results/local/association.json. tests/agents/test_association.py
 bounds three of these runs by the figures measured here.
 """
 

@@ -1,7 +1,7 @@
 """Wall time of the full default comparison (2 noise levels x 10 runs x 3 agents x 100 particles).
 
 Run: ``python benchmarks/bench_compare.py [--runs 10] [--jobs 2]``; writes
-benchmarks/results/compare_<runs>runs.json. It runs ``slam-compare`` into a
+benchmarks/results/local/compare_<runs>runs.json. It runs ``slam-compare`` into a
 temporary folder, so nothing is resumed.
 """
 

@@ -1,6 +1,6 @@
 """Speed of the environment: steps per second, one simulate() loop, one rendered frame.
 
-Run: ``python benchmarks/bench_env.py`` (writes benchmarks/results/env.json).
+Run: ``python benchmarks/bench_env.py`` (writes benchmarks/results/local/env.json).
 """
 
 from __future__ import annotations

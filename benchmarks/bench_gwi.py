@@ -1,6 +1,6 @@
 """Speed of one batched GWI transform: 1,000 five-dimensional Gaussians through the range-bearing model.
 
-Run: ``python benchmarks/bench_gwi.py`` (writes benchmarks/results/gwi.json).
+Run: ``python benchmarks/bench_gwi.py`` (writes benchmarks/results/local/gwi.json).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ time-averaged position error, the ratio ML / known of the final error, and the
 divergence guard's flag.
 
 Run: ``python benchmarks/bench_long_runs.py [--loops 10] [--seeds 0 1 2 3 4] [--particles 100] [--jobs 2]``;
-writes benchmarks/results/<name>.json (long_runs).
+writes benchmarks/results/local/<name>.json (long_runs).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ landmark means are finite and that every pose and landmark covariance is
 positive semi-definite (smallest eigenvalue above -1e-9 of the largest); it
 records the process's resident memory at the end of every lap.
 
-Run: ``python benchmarks/bench_soak.py [--loops 20] [--seed 0]``; writes benchmarks/results/soak.json.
+Run: ``python benchmarks/bench_soak.py [--loops 20] [--seed 0]``; writes benchmarks/results/local/soak.json.
 """
 
 from __future__ import annotations

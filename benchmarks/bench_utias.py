@@ -2,7 +2,7 @@
 estimators (100 particles), with known and with estimated (ML) association.
 
 Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]``;
-writes benchmarks/results/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
+writes benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ and the wall time, and per agent the mean and worst ATE.
 
 Run: ``python benchmarks/bench_victoria.py [--agents hybrid fastslam2 ufastslam] [--seeds 1 2 3]
 [--option KEY=VALUE ...] [--duration S] [--jobs 2] [--name victoria_park]``; writes
-benchmarks/results/<name>.json.
+benchmarks/results/local/<name>.json.
 """
 
 from __future__ import annotations
