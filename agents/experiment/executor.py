@@ -42,10 +42,22 @@ def _die_with_parent() -> None:
             pass
 
 
+#: The signals that stop an experiment. They are blocked while a worker is forked: a Ctrl-C that
+#: arrives during the fork would otherwise raise inside an at-fork hook (logging registers one), where
+#: Python prints and drops the KeyboardInterrupt, and the experiment would run on.
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _block_stop_signals(block: bool) -> None:
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK if block else signal.SIG_UNBLOCK, _STOP_SIGNALS)
+
+
 def _worker(run: Callable[..., Path], spec: ExperimentSpec, group: str, index: int, out: Path) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what stops
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _block_stop_signals(False)  # the fork inherited the parent's blocked mask
     try:
         run(spec, group, index, out)
     except BaseException:
@@ -91,8 +103,12 @@ class LocalProcesses:
                 while queue and len(running) < self.jobs:
                     group, index = queue.pop(0)
                     worker = context.Process(target=_worker, args=(run, spec, group, index, out), daemon=True)
-                    worker.start()
-                    running[worker] = (group, index, time.monotonic())
+                    _block_stop_signals(True)  # a stop arrives after the fork, once the worker is registered
+                    try:
+                        worker.start()
+                        running[worker] = (group, index, time.monotonic())
+                    finally:
+                        _block_stop_signals(False)
                 multiprocessing.connection.wait([w.sentinel for w in running], timeout=0.5)
                 for worker in list(running):
                     group, index, started = running[worker]

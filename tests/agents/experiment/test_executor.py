@@ -177,3 +177,29 @@ def test_workers_die_with_a_killed_parent(tmp_path, tiny_scenario, plugin):
     process.wait(timeout=10)
     time.sleep(3)
     assert not any(_alive(w) for w in workers)
+
+
+def _sleep_task(spec, group, index, out):
+    time.sleep(60)
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
+def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, monkeypatch):
+    """Ctrl-C while a worker is being forked is delivered after the worker is registered, so it is killed."""
+    import multiprocessing.context
+
+    from agents.experiment.executor import LocalProcesses
+
+    started = []
+    original = multiprocessing.context.ForkProcess.start
+
+    def start_then_interrupt(self):
+        original(self)
+        started.append(self.pid)
+        os.kill(os.getpid(), signal.SIGINT)  # arrives inside the fork's critical section
+
+    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", start_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        list(LocalProcesses(jobs=1).run(_sleep_task, None, None, tmp_path, [("low", 0)]))
+    time.sleep(0.2)
+    assert len(started) == 1 and not _alive(started[0])
