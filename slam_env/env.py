@@ -118,7 +118,7 @@ class LandmarkSLAMEnv(gym.Env):
       (``detection_probability``, ``clutter_rate``, ``clutter_slots``): false
       detections have id -1 and take ``clutter_slots`` extra observation slots.
     - ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_size``: frame
-      side [px] (600).
+      side [px] (600). Frames show the walls, a colour key and the time.
 
     ``env.unwrapped.config`` (an :class:`EnvConfig`) holds dt, the vehicle,
     sensor and noise configuration, Q and R.
@@ -344,6 +344,7 @@ class LandmarkSLAMEnv(gym.Env):
             scan=self._last_scan,
             sensor=self.config.sensor,
             overlay=self.overlay,
+            time_s=self._step * self.config.dt,
         )
         if self.render_mode == "human":
             self._renderer.show(self.metadata["render_fps"])

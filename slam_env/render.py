@@ -113,6 +113,7 @@ class Renderer:
         self._walls = [self._to_px(w) for w in scenario.walls]
         self.human = human
         self._window = None
+        self._font = None  # made on the first frame (pygame.font)
         self.surface = pygame.Surface((self.size, self.size))
 
     def _to_px(self, xy: np.ndarray) -> np.ndarray:
@@ -130,8 +131,9 @@ class Renderer:
         scan: tuple[np.ndarray, np.ndarray, np.ndarray],
         sensor: SensorConfig,
         overlay: Overlay | None,
+        time_s: float | None = None,
     ) -> np.ndarray:
-        """Draw one frame and return it as (H, W, 3) uint8."""
+        """Draw one frame and return it as (H, W, 3) uint8, with a legend and (given ``time_s`` [s]) the time."""
         pg, surf = self._pg, self.surface
         surf.fill(_WHITE)
         # field of view: a fan polygon out to the sensor range
@@ -154,7 +156,28 @@ class Renderer:
         if overlay is not None:
             self._draw_overlay(overlay)
         pg.draw.polygon(surf, _CAR, self._to_px(car_outline).tolist(), 2)
+        self._draw_legend(overlay is not None, time_s)
         return np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)).copy()
+
+    def _draw_legend(self, with_overlay: bool, time_s: float | None) -> None:
+        """The colour key in the top-left corner (the estimate's entries only with an overlay) and the time."""
+        pg, surf = self._pg, self.surface
+        if not pg.font.get_init():
+            pg.font.init()
+        if self._font is None:
+            self._font = pg.font.Font(None, max(14, self.size // 40))
+        entries = [(_PATH, "true path"), (_LANDMARK, "true landmarks"), (_RAY, "measurements"), (_CAR, "car")]
+        if with_overlay:
+            entries += [(_ESTIMATE, "estimated path"), (_ELLIPSE, "landmark estimates"), (_PARTICLE, "particles")]
+        lines = ([(None, f"t = {time_s:.1f} s")] if time_s is not None else []) + entries
+        height = self._font.get_linesize()
+        for row, (colour, text) in enumerate(lines):
+            y = 6 + row * height
+            x = 6
+            if colour is not None:
+                pg.draw.rect(surf, colour, (x, y + height // 4, 10, height // 2))
+                x += 14
+            surf.blit(self._font.render(text, True, _PATH), (x, y))
 
     def _draw_overlay(self, overlay: Overlay) -> None:
         pg, surf = self._pg, self.surface

@@ -32,9 +32,31 @@ def test_overlay_is_drawn():
         )
     )
     after = env.render()
-    assert np.any(np.all(after == (230, 130, 0), axis=-1))  # estimated path
-    assert np.any(np.all(after == (160, 0, 160), axis=-1))  # ellipse
-    assert not np.array_equal(before, after)
+    below_legend = after[LEGEND_ROWS:]  # the legend shows the overlay's colours too
+    assert np.any(np.all(below_legend == (230, 130, 0), axis=-1))  # estimated path
+    assert np.any(np.all(below_legend == (160, 0, 160), axis=-1))  # ellipse
+    assert not np.array_equal(before[LEGEND_ROWS:], below_legend)
+
+
+#: rows of a 600-pixel frame that the legend and the time stamp can occupy
+LEGEND_ROWS = 6 + 8 * 20
+
+
+def test_frames_carry_a_legend_and_the_time():
+    env = LandmarkSLAMEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(40):
+        env.step(np.array([3.0, 0.0]))
+    later = env.render()
+    corner = (slice(0, 30), slice(0, 200))  # the first line: "t = ... s"
+    assert not np.array_equal(first[corner], later[corner])  # the time stamp moved on (1.0 s)
+    legend = later[:LEGEND_ROWS, :16]
+    assert np.any(np.all(legend == (30, 70, 200), axis=-1))  # the landmarks' swatch
+    assert not np.any(np.all(legend == (20, 160, 20), axis=-1))  # no particles' entry without an overlay
+    env.set_overlay(Overlay(particle_poses=np.zeros((2, 3))))
+    legend = env.render()[:LEGEND_ROWS, :16]
+    assert np.any(np.all(legend == (20, 160, 20), axis=-1))
 
 
 def test_overlay_rejects_bad_shapes():
