@@ -19,6 +19,7 @@ __all__ = [
     "BICYCLE",
     "TRUCK",
     "UNICYCLE",
+    "all_finite",
     "all_zero",
     "batch_sqrt",
     "block_cholesky",
@@ -69,6 +70,16 @@ def cholesky(a: np.ndarray, out: np.ndarray) -> bool:
             out[i, j] = t / d
         for i in range(j):
             out[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def all_finite(a: np.ndarray) -> bool:
+    """True when every entry of ``a`` is finite (a kernel that meets a NaN leaves the call to numpy, which
+    raises the clear error instead of letting the NaN travel on)."""
+    for v in a.ravel():
+        if not math.isfinite(v):
+            return False
     return True
 
 

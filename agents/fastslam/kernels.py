@@ -17,10 +17,10 @@ A rule enters as arrays: a point rule as its unit points xi_j (p, n) and mean
 and covariance weights (p,), the linearisation as ``linear=True`` (the
 Jacobians are written out per model). The numpy helpers square-root a batch by
 Cholesky and, when any matrix of the batch is not positive definite, the whole
-batch by an eigendecomposition with repair counts (:func:`agents.gwi.psd_sqrt`);
-a kernel that meets such a matrix returns ``ok=False`` and writes nothing, and
-the caller runs the numpy code for that call, so the repair policy and its
-counts live in one place. The random numbers are drawn by the caller with the
+batch by an eigendecomposition with repair counts (:func:`agents.gwi.psd_sqrt`).
+A kernel reproduces that rule but leaves the call to numpy (``ok=False``) when
+a matrix needs a repair or an input is not finite, so the repair policy, its
+counts and the errors for bad input live in one place. The random numbers are drawn by the caller with the
 filter's generator, in the numpy backend's order.
 
 The kernels compile once per machine into numba's on-disk cache
@@ -44,6 +44,7 @@ from agents.fastslam.kernel_math import (
     BICYCLE,
     TRUCK,
     UNICYCLE,
+    all_finite,
     all_zero,
     batch_sqrt,
     block_cholesky,
@@ -88,6 +89,8 @@ def predict_moments(poses, covs, control, control_cov, dt, model, params, unit, 
     n = 3 + c_dim
     out_poses = np.empty((n_particles, 3))
     out_covs = np.empty((n_particles, 3, 3))
+    if not (all_finite(poses) and all_finite(covs) and all_finite(control) and all_finite(control_cov)):
+        return out_poses, out_covs, False
     aug = np.zeros((n, n))
     aug[3:, 3:] = control_cov
     mean = np.empty(n)
@@ -144,6 +147,8 @@ def proposal_update(poses, pose_covs, means, covs, z, noise, unit, wm, wc, symme
     out_poses = np.empty((n_particles, 3))
     out_covs = np.empty((n_particles, 3, 3))
     loglik = np.empty(n_particles)
+    if not (all_finite(poses) and all_finite(pose_covs) and all_finite(means) and all_finite(covs)):
+        return out_poses, out_covs, loglik, False
     joint = np.zeros((n, n))
     mean = np.empty(n)
     p = unit.shape[0]
@@ -191,6 +196,8 @@ def landmark_update(poses, means, covs, z, noise, unit, wm, wc, symmetric, linea
     out_means = np.empty((n_particles, 2))
     out_covs = np.empty((n_particles, 2, 2))
     loglik = np.empty(n_particles)
+    if not (all_finite(poses) and all_finite(means) and all_finite(covs)):
+        return out_means, out_covs, loglik, False
     p = unit.shape[0]
     points = np.empty((p, 2))
     dev = np.empty((p, 2))
@@ -234,6 +241,8 @@ def landmark_init(poses, z, noise, unit, wm, wc, linear):
     n_particles = poses.shape[0]
     out_means = np.empty((n_particles, 2))
     out_covs = np.empty((n_particles, 2, 2))
+    if not (all_finite(poses) and all_finite(z)):
+        return out_means, out_covs, False
     p = unit.shape[0]
     points = np.empty((p, 2))
     dev = np.empty((p, 2))

@@ -138,6 +138,24 @@ def test_indefinite_covariance_falls_back_to_numpy_and_is_counted():
     np.testing.assert_array_equal(other.pose_covs, ps.pose_covs)
 
 
+@pytest.mark.parametrize("rule_name", ["linearization", "cubature"])
+@pytest.mark.parametrize("slot", ["predict", "update"])
+def test_a_non_finite_input_gets_numpys_clear_error_not_a_nan(rule_name, slot):
+    rule = RULES[rule_name]
+    steps = pair(Plan(rule, rule, rule, rule), BicycleModel(2.5))
+    messages = []
+    for step in steps:
+        ps = random_particles(np.random.default_rng(6))
+        ps.pose_covs[1, 0, 0] = np.nan
+        with pytest.raises(ValueError) as err:
+            if slot == "predict":
+                step.predict(ps, np.array([2.0, 0.1]), 0.05, np.random.default_rng(0))
+            else:
+                step.update(ps, np.arange(20), np.full(20, 1), np.array([4.0, 0.7]))
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "finite" in messages[0]
+
+
 def test_a_rule_or_model_the_kernels_do_not_know_runs_in_numpy():
     class OwnRule:
         name = "own"
