@@ -18,6 +18,7 @@ alignment on the exported files is the project's ``ate_m``.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def export_run(
     return written
 
 
-def export_log_truth(folder: str | Path, log, fmt: str = "tum") -> list[Path]:
+def export_log_truth(folder: str | Path, log: Any, fmt: str = "tum") -> list[Path]:
     """Write a log's truth as ``truth.tum`` (or ``truth_path.csv``) and ``truth_map.csv``: the steps the
     scorer uses (:func:`agents.evaluation.scored_truth`) and the true landmarks (ids 0..K-1)."""
     from agents.evaluation import scored_truth

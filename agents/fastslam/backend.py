@@ -55,16 +55,14 @@ def _motion_code(model: Any) -> tuple[int, np.ndarray] | None:
     return None
 
 
-_EMPTY_POINTS = (np.zeros((0, 1)), np.zeros(0), np.zeros(0), True, True)
-
-
 def _rule_arrays(rule: Any, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool] | None:
-    """(unit points (p, n), mean weights, covariance weights, symmetric, linear) of a rule in ``n`` dimensions."""
+    """(unit points (p, n), mean weights, covariance weights, symmetric, linear) of a rule in ``n`` dimensions
+    (computed once, when the filter is built); None for a rule the kernels do not know."""
     if isinstance(rule, Linearization):
-        return (np.zeros((0, n)), *_EMPTY_POINTS[1:])
+        return np.zeros((0, n)), np.zeros(0), np.zeros(0), True, True
     if isinstance(rule, PointRule):
-        wm, wc = rule._weights_cached(n)
-        unit = np.ascontiguousarray(rule._unit_points_cached(n), dtype=np.float64)
+        wm, wc = rule.weights(n)
+        unit = np.ascontiguousarray(rule.unit_points(n), dtype=np.float64)
         return unit, np.asarray(wm, dtype=np.float64), np.asarray(wc, dtype=np.float64), bool(rule.symmetric), False
     return None
 

@@ -341,7 +341,15 @@ def linear_moments(cov: np.ndarray, jac: np.ndarray, cross: np.ndarray, out_cov:
 
 
 @njit(cache=True)
-def point_cross(points, wm, wc, dev, dy, symmetric, cross) -> None:
+def point_cross(
+    points: np.ndarray,
+    wm: np.ndarray,
+    wc: np.ndarray,
+    dev: np.ndarray,
+    dy: np.ndarray,
+    symmetric: bool,
+    cross: np.ndarray,
+) -> None:
     """cross = sum_j wc_j (x_j - x_mean)(y_j - y_mean)^T (n, m) from the offsets ``dev`` (p, n) of a symmetric
     rule, or from the points' own weighted mean otherwise (point_transform's ``deviations``)."""
     if not symmetric:
