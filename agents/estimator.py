@@ -73,7 +73,10 @@ class Estimator(Protocol):
     (:class:`ReportsDiagnostics`).
     """
 
-    association_mode: str
+    @property
+    def association_mode(self) -> str:
+        """``"known"``, ``"ml"`` or ``"jcbb"``."""
+        ...
 
     def reset(self, initial_pose: np.ndarray, *, seed: int | None = None) -> None:
         """Start from a known pose with an empty map."""

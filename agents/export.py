@@ -75,7 +75,7 @@ def export_run(
     name: str,
     times: np.ndarray,
     path: np.ndarray,
-    landmarks: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+    landmarks: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None,
     fmt: str = "tum",
 ) -> list[Path]:
     """Write one estimate: ``<name>.tum`` (or ``<name>_path.csv``) and ``<name>_map.csv``; returns the files.
@@ -113,5 +113,7 @@ def export_log_truth(folder: str | Path, log: Any, fmt: str = "tum") -> list[Pat
     poses = np.array(log.true_poses, dtype=np.float64)
     poses[~scored_truth(log)[0]] = np.nan
     landmarks = np.asarray(log.true_landmarks, dtype=np.float64).reshape(-1, 2)
-    true_map = (np.arange(len(landmarks)), landmarks, None) if len(landmarks) else None
+    true_map: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = (
+        (np.arange(len(landmarks)), landmarks, None) if len(landmarks) else None
+    )
     return export_run(folder, "truth", log.times, poses, true_map, fmt)

@@ -40,7 +40,10 @@ def _pose_jacobian(shape: tuple[int, ...], dx_dheading: np.ndarray, dy_dheading:
 class MotionModel(Protocol):
     """pose' = f(pose, control, dt), with the Jacobians an EKF-style rule needs."""
 
-    control_dim: int
+    @property
+    def control_dim(self) -> int:
+        """The number of control inputs."""
+        ...
 
     def step(self, pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarray:
         """(..., 3), (..., c) -> (..., 3)."""

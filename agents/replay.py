@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -43,7 +43,7 @@ def record(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
         estimator.observe(obs)
         if k in scan_steps:
             if partial:  # the pose is checked where it is asked for (one step before each scan) and in the path
-                ids, means = estimator.map_means()
+                ids, means = cast(ReportsPartialEstimates, estimator).map_means()
                 finite = np.all(np.isfinite(means))
             else:
                 est = estimator.estimate()
@@ -54,7 +54,7 @@ def record(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
             scan_maps.append((k, np.asarray(ids), np.asarray(means)))
         if k in nees_steps and truth_finite[k]:
             if partial:
-                pose_estimates.append((k, *estimator.pose_estimate()))
+                pose_estimates.append((k, *cast(ReportsPartialEstimates, estimator).pose_estimate()))
                 if not np.all(np.isfinite(pose_estimates[-1][1])):
                     raise FloatingPointError(f"the estimate became non-finite at step {k}")
             else:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -128,7 +128,8 @@ class LandmarkSLAMEnv(gym.Env):
     - v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 40}
+    # Gymnasium declares metadata on Env as an instance attribute: a ClassVar here would contradict its type
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 40}  # noqa: RUF012
 
     def __init__(
         self,
@@ -195,8 +196,8 @@ class LandmarkSLAMEnv(gym.Env):
         )
         self._noise_std = np.array([self.config.noise.sigma_v, self.config.noise.sigma_g])
         self._measurement_std = (self.config.noise.sigma_r, self.config.noise.sigma_b)
-        self._renderer = None
-        self.overlay = None
+        self._renderer: Any = None  # a slam_env.render.Renderer, made on the first render()
+        self.overlay: Any = None  # a slam_env.Overlay or None
         self._space: pymunk.Space | None = None
 
     # ------------------------------------------------------------------ core API

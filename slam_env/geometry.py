@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
 __all__ = ["wrap_angle"]
@@ -9,6 +11,10 @@ __all__ = ["wrap_angle"]
 TWO_PI = 2.0 * np.pi
 
 
+@overload
+def wrap_angle(angle: float) -> float: ...
+@overload
+def wrap_angle(angle: np.ndarray) -> np.ndarray: ...
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
     """Map angles [rad] into [-pi, pi).
 

@@ -226,7 +226,7 @@ class EpisodeLog:
         }
         tmp = path.with_name(path.name + ".tmp.npz")
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAY_FIELDS}
-        np.savez_compressed(tmp, header=np.array(json.dumps(header)), **arrays)
+        np.savez_compressed(tmp, header=np.array(json.dumps(header)), **arrays)  # type: ignore[arg-type]
         tmp.replace(path)
         return path
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from typing import Any
 
 import numpy as np
 
@@ -112,8 +113,8 @@ class Renderer:
         self._landmarks = self._to_px(scenario.landmarks)
         self._walls = [self._to_px(w) for w in scenario.walls]
         self.human = human
-        self._window = None
-        self._font = None  # made on the first frame (pygame.font)
+        self._window: Any = None
+        self._font: Any = None  # made on the first frame (pygame.font)
         self.surface = pygame.Surface((self.size, self.size))
 
     def _to_px(self, xy: np.ndarray) -> np.ndarray:

@@ -30,7 +30,7 @@ class Scenario:
     start_pose : ndarray, shape (3,)
         Initial (x [m], y [m], heading [rad]).
     walls : ndarray, shape (W, 2, 2)
-        Static wall segments, each [[x0, y0], [x1, y1]] [m]; they stop the car
+        Static wall segments [m], each ((x0, y0), (x1, y1)); they stop the car
         and block the sensor's line of sight.
     description : str
     """
@@ -43,7 +43,7 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
-        def as_array(key: str, shape_tail: tuple[int, ...], min_rows: int) -> np.ndarray:
+        def as_array(key: str, shape_tail: tuple[int, ...], min_rows: int) -> None:
             try:
                 arr = np.array(getattr(self, key), dtype=np.float64)
             except (TypeError, ValueError):

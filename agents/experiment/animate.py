@@ -51,7 +51,9 @@ def animate_run(spec: ExperimentSpec, out: Path, *, noise: str | None = None, ev
                     landmark_covs=est.landmark_covs,
                 )
             )
-            frames.append(Image.fromarray(env.render()))
+            frame = env.render()
+            assert frame is not None  # rgb_array mode returns the frame
+            frames.append(Image.fromarray(frame))
     env.close()
     path = out / f"animation_{noise}_{name.replace(':', '_').replace('/', '_')}.gif"
     tmp = path.with_name(f".{path.stem}.tmp.gif")

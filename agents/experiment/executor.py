@@ -21,6 +21,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from agents.experiment.spec import ExperimentSpec
 from agents.experiment.store import task_path
@@ -97,7 +98,7 @@ class LocalProcesses:
         """Yield each task's run file as it is written (a failed task's too)."""
         context = multiprocessing.get_context("fork")
         queue = list(todo)
-        running: dict[multiprocessing.process.BaseProcess, tuple[str, int, float]] = {}
+        running: dict[Any, tuple[str, int, float]] = {}  # worker process -> its task and start time
         try:
             while queue or running:
                 while queue and len(running) < self.jobs:

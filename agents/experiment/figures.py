@@ -11,6 +11,7 @@ import math
 import os
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -36,7 +37,7 @@ def _error_figure(spec: ExperimentSpec, records: list[TaskRecord], noise: str, k
     ax = fig.subplots()
     runs = [r for r in records if r.group == noise]
     for i, name in enumerate(spec.agents):
-        series = [r.array(i, key) for r in runs if r.array(i, key) is not None]
+        series = [s for r in runs if (s := r.array(i, key)) is not None]
         if not series:
             continue
         length = min(len(s) for s in series)
@@ -66,6 +67,8 @@ def _trajectory_figure(spec: ExperimentSpec, record: TaskRecord) -> Figure:
     lms = record.arrays["true_landmarks"]
     ax.plot(truth[:, 0], truth[:, 1], "k-", lw=1.2, label="true path")
     ax.plot(lms[:, 0], lms[:, 1], "k*", ms=8, label="true landmarks")
+    for k, wall in enumerate(record.arrays.get("walls", np.zeros((0, 2, 2)))):
+        ax.plot(wall[:, 0], wall[:, 1], color="0.35", lw=3, solid_capstyle="butt", label="walls" if k == 0 else None)
     for i, name in enumerate(spec.agents):
         path = record.array(i, "path")
         if path is None:
@@ -74,7 +77,7 @@ def _trajectory_figure(spec: ExperimentSpec, record: TaskRecord) -> Figure:
         ids = record.array(i, "landmark_ids")
         covs = record.array(i, "landmark_covs")
         means = record.array(i, "landmarks")
-        if ids is not None and covs is not None and len(ids):
+        if ids is not None and covs is not None and means is not None and len(ids):
             sel = ids < len(means)
             m = means[ids[sel]]
             ax.plot(m[:, 0], m[:, 1], "+", color=line.get_color(), ms=7)
@@ -105,33 +108,49 @@ def nees_band(dof: int, runs: int, probability: float = 0.95) -> tuple[float, fl
     return float(chi2.ppf(tail, dof * runs) / runs), float(chi2.ppf(1.0 - tail, dof * runs) / runs)
 
 
-def _nees_figure(spec: ExperimentSpec, records: list[TaskRecord], noise: str) -> Figure | None:
-    """Pose NEES one step before each scan: mean and median over runs, log scale, with the 95% band."""
-    fig = Figure(figsize=(7.5, 4.2))
-    ax = fig.subplots()
-    runs = [r for r in records if r.group == noise]
+def _consistency_panel(ax: Any, spec: ExperimentSpec, runs: list[TaskRecord], key: str, dof: int) -> bool:
+    """Mean and median over runs of one per-scan statistic (``nees`` or ``nis``) with the 95% band of a
+    consistent filter's mean; False when no agent stored it."""
     counts = []
     for i, name in enumerate(spec.agents):
-        series = [r.array(i, "nees") for r in runs if r.array(i, "nees") is not None and len(r.array(i, "nees"))]
+        series = [s for r in runs if (s := r.array(i, key)) is not None and len(s)]
         if not series:
             continue
         length = min(len(s) for s in series)
         stack = np.vstack([s[:length] for s in series])
-        times = next(r.array(i, "nees_times") for r in runs if r.array(i, "nees_times") is not None)[:length]
-        (line,) = ax.plot(times, np.mean(stack, axis=0), lw=1, label=f"{name}: mean of {len(series)} runs")
-        ax.plot(times, np.median(stack, axis=0), lw=1, ls="--", color=line.get_color(), label=f"{name}: median")
+        times = next(t for r in runs if (t := r.array(i, f"{key}_times")) is not None)[:length]
+        with warnings.catch_warnings():  # a scan with nothing re-observed is NaN in every run (NIS)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean, median = np.nanmean(stack, axis=0), np.nanmedian(stack, axis=0)
+        (line,) = ax.plot(times, mean, lw=1, label=f"{name}: mean of {len(series)} runs")
+        ax.plot(times, median, lw=1, ls="--", color=line.get_color(), label=f"{name}: median")
         counts.append(len(series))
     if not counts:
-        return None
-    low, high = nees_band(3, min(counts))
+        return False
+    low, high = nees_band(dof, min(counts))
     ax.axhspan(low, high, color="k", alpha=0.12, label=f"95% band of a consistent mean ({low:.2f}-{high:.2f})")
-    ax.axhline(3.0, color="k", lw=0.8)
+    ax.axhline(float(dof), color="k", lw=0.8)
     ax.set_yscale("log")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("pose NEES (3 dof)")
-    ax.set_title(f"pose NEES before each scan, {noise} noise")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6)
+    return True
+
+
+def _nees_figure(spec: ExperimentSpec, records: list[TaskRecord], noise: str) -> Figure | None:
+    """Pose NEES one step before each scan and, where the agents record it, the scan's NIS: mean and median
+    over runs, log scale, each with the chi-square 95% band of a consistent filter's mean."""
+    runs = [r for r in records if r.group == noise]
+    has_nis = any(r.array(i, "nis") is not None for r in runs for i in range(len(spec.agents)))
+    fig = Figure(figsize=(7.5, 7.4 if has_nis else 4.2))
+    axes = fig.subplots(2 if has_nis else 1, 1, sharex=True, squeeze=False)[:, 0]
+    if not _consistency_panel(axes[0], spec, runs, "nees", 3):
+        return None
+    axes[0].set_ylabel("pose NEES (3 dof)")
+    axes[0].set_title(f"pose NEES before each scan, {noise} noise")
+    if has_nis and _consistency_panel(axes[1], spec, runs, "nis", 2):
+        axes[1].set_ylabel("NIS (2 dof, mean over the scan)")
+        axes[1].set_title("NIS of each scan's re-observed landmarks (predicted pose and map)")
+    axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     return fig
 

@@ -126,8 +126,8 @@ def spec_from_arguments(
             raise ValueError(f"utias runs are robots 1-5: --seed {first} and --runs {runs} do not fit")
         robots = tuple(range(first, first + runs)) if args.dataset == "utias" else (1,)
         truck = _pairs(args.truck, "--truck", ("wheelbase", "encoder_offset", "laser_x", "laser_y"))
-        noise = _pairs(args.log_noise, "--log-noise", ("sigma_v", "sigma_g", "sigma_r", "sigma_b"))
-        logs = DatasetLogs(args.dataset, args.path, robots, args.duration, args.max_range, truck, noise)
+        log_noise = _pairs(args.log_noise, "--log-noise", ("sigma_v", "sigma_g", "sigma_r", "sigma_b"))
+        logs = DatasetLogs(args.dataset, args.path, robots, args.duration, args.max_range, truck, log_noise)
     association = args.association or ("ml" if (args.dataset == "victoria" or args.hide_ids) else "known")
     options = [parse_option(text) for text in args.option]
     keys = [k for k, _ in options]

@@ -1,6 +1,7 @@
 """The agents an experiment names: built-in presets, baselines and plug-ins, all built one way.
 
-``--agents`` entries are preset names (``hybrid``, ...), ``deadreckoning``, or
+``--agents`` entries are preset names (``hybrid``, ...), the baselines ``deadreckoning``,
+``gtsam-isam2`` and ``gtsam-batch`` (the smoothing reference, :mod:`agents.reference`), or
 a plug-in ``module:Name`` (a module importable from the current folder) or
 ``path.py:Name``. A plug-in's module is imported once per process, not once
 per task. Built-in agents are built by :func:`agents.for_log`, the one
@@ -36,7 +37,17 @@ __all__ = ["BASELINES", "AgentFactory", "AgentSpecError", "probe_log", "resolve_
 #: Baselines by name: a factory of (log) -> Estimator.
 BASELINES: Mapping[str, Callable[[slam_env.EpisodeLog], Estimator]] = {
     "deadreckoning": lambda log: DeadReckoning(motion_model_for(log.metadata, log.config.wheelbase), log.config.dt),
+    "gtsam-isam2": lambda log: _smoothing_reference(log, "isam2"),
+    "gtsam-batch": lambda log: _smoothing_reference(log, "batch"),
 }
+
+def _smoothing_reference(log: slam_env.EpisodeLog, mode: str) -> Estimator:
+    """GTSAM's reference (:mod:`agents.reference`) with the models and noise the filters get for ``log``."""
+    from agents.reference import SmoothingReference
+
+    s = settings_for(log)
+    return SmoothingReference(s.motion_model, s.control_noise_cov, s.measurement_noise_cov, s.dt, mode=mode)
+
 
 _MODULES: dict[str, Any] = {}  # plug-in modules imported by this process, by source
 

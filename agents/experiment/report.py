@@ -36,6 +36,11 @@ CSV_FIELDS = (
 )
 BOOTSTRAP_SEED = 20_240_601
 HYBRID = "hybrid"
+#: The causal smoothing reference (:mod:`agents.reference`): with it among the agents, every agent's path
+#: error is also given as a ratio to its error on the same log.
+REFERENCE = "gtsam-isam2"
+#: The smoothing references: the answer FastSLAM approximates, not a competitor; the claim leaves them out.
+SMOOTHERS = ("gtsam-isam2", "gtsam-batch")
 #: Fewer runs than this per noise level give no verdict: a paired interval from so few runs says little.
 MIN_VERDICT_RUNS = 10
 
@@ -79,13 +84,21 @@ def consistency_section(spec: ExperimentSpec, summary: dict[str, Any]) -> list[s
         "step before each scan (the median over a run's scans beside the mean, which a few scans dominate); the "
         "landmark NEES is over the final map. The figures `nees_<noise>.png` show it over time.",
         "",
-        "| noise | agent | pose NEES mean | pose NEES median (of run medians) | landmark NEES (final map) |",
-        "|---|---|---:|---:|---:|",
+        "",
+        "NIS is the same test on each scan's innovations: a re-observed landmark's measurement against its "
+        "prediction from the predicted pose and map, nu^T S^-1 nu with S = Hs P Hs^T + Hm Sigma Hm^T + R, "
+        "weighted over the particles and averaged over the scan's re-observed landmarks. It averages 2 for a "
+        "consistent filter; unlike NEES it needs no ground truth, so it can be checked on real logs too.",
+        "",
+        "| noise | agent | pose NEES mean | pose NEES median (of run medians) | landmark NEES (final map) "
+        "| NIS mean | NIS median |",
+        "|---|---|---:|---:|---:|---:|---:|",
     ]
     for noise, block in summary["noise"].items():
         for name, v in block["agents"].items():
             lines.append(
-                f"| {noise} | {name} | {v['nees_mean']:.1f} | {v['nees_median']:.1f} | {v['landmark_nees_mean']:.1f} |"
+                f"| {noise} | {name} | {v['nees_mean']:.1f} | {v['nees_median']:.1f} | {v['landmark_nees_mean']:.1f} "
+                f"| {v['nis_mean']:.2f} | {v['nis_median']:.2f} |"
             )
     return lines
 
@@ -125,26 +138,34 @@ def summarise(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, Any]
                 "nees_mean": finite_mean(_per_agent(records, noise, i, "nees_mean")),
                 "nees_median": _median(_per_agent(records, noise, i, "nees_median")),
                 "landmark_nees_mean": finite_mean(_per_agent(records, noise, i, "landmark_nees_mean")),
+                "nis_mean": finite_mean(_per_agent(records, noise, i, "nis_mean")),
+                "nis_median": _median(_per_agent(records, noise, i, "nis_median")),
                 "wall_time_s_mean": finite_mean(_per_agent(records, noise, i, "wall_time_s")),
             }
+        if REFERENCE in spec.agents:  # each run's error over the causal smoother's on the same log
+            reference_error = _per_agent(records, noise, spec.agents.index(REFERENCE), metric)
+            for i, name in enumerate(spec.agents):
+                ratio = _per_agent(records, noise, i, metric) / reference_error
+                per_agent[name]["ratio_to_reference_mean"] = finite_mean(ratio)
+                per_agent[name]["ratio_to_reference_ci95"] = list(bootstrap_ci(ratio, **ci))
         paired = {}
         for (i, a), (j, b) in itertools.combinations(enumerate(spec.agents), 2):
-            pos = paired_difference(
+            pos_diff = paired_difference(
                 _per_agent(records, noise, i, metric),
                 _per_agent(records, noise, j, metric),
                 **ci,
             )
-            lm = paired_difference(
+            lm_diff = paired_difference(
                 _per_agent(records, noise, i, "landmark_error_mean"),
                 _per_agent(records, noise, j, "landmark_error_mean"),
                 **ci,
             )
             paired[f"{a}-{b}"] = {
-                f"{stem}_diff_mean": pos["diff_mean"],
-                f"{stem}_diff_ci95": pos["diff_ci95"],
-                "landmark_error_diff_mean": lm["diff_mean"],
-                "landmark_error_diff_ci95": lm["diff_ci95"],
-                "a_better_runs": pos["a_better_runs"],
+                f"{stem}_diff_mean": pos_diff["diff_mean"],
+                f"{stem}_diff_ci95": pos_diff["diff_ci95"],
+                "landmark_error_diff_mean": lm_diff["diff_mean"],
+                "landmark_error_diff_ci95": lm_diff["diff_ci95"],
+                "a_better_runs": pos_diff["a_better_runs"],
             }
         summary["noise"][noise] = {"agents": per_agent, "paired": paired}
     return summary
@@ -191,9 +212,9 @@ def diagnostics(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, An
     return out
 
 
-def _interval(ci: list[float] | tuple[float, float], runs: int) -> str:
+def _interval(ci: list[float] | tuple[float, float], runs: int, digits: int = 3) -> str:
     """'(lo-hi)', or '(one run)' where a single run gives no interval."""
-    return "(one run)" if runs < 2 else f"({ci[0]:.3f}-{ci[1]:.3f})"
+    return "(one run)" if runs < 2 else f"({ci[0]:.{digits}f}-{ci[1]:.{digits}f})"
 
 
 def verdict(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
@@ -202,19 +223,21 @@ def verdict(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
     With fewer than :data:`MIN_VERDICT_RUNS` runs per noise level the means are
     reported but no verdict is drawn.
     """
-    if HYBRID not in spec.agents or len(spec.agents) < 2:
+    competitors = [a for a in spec.agents if a not in SMOOTHERS]
+    if HYBRID not in competitors or len(competitors) < 2:
         return ["The hybrid was not compared with another estimator, so the paper's claim is not tested here."]
     runs = int(summary["runs"])
     lines = []
     holds_everywhere = True
     stem = position_metric(spec)[1]
     for noise, block in summary["noise"].items():
-        agents = block["agents"]
+        agents = {a: v for a, v in block["agents"].items() if a in competitors}
         for metric, label in ((stem, "path"), ("landmark_error", "landmark")):
             means = {a: v[f"{metric}_mean"] for a, v in agents.items()}
             best = min(means, key=lambda a: math.inf if math.isnan(means[a]) else means[a])
-            resolved, unresolved = [], []
-            for other in spec.agents:
+            resolved: list[str] = []
+            unresolved: list[str] = []
+            for other in competitors:
                 if other == HYBRID:
                     continue
                 key, sign = (
@@ -258,6 +281,12 @@ def verdict(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
         head = "**Verdict: the paper's claim holds** in this experiment."
     else:
         head = "**Verdict: the paper's claim is not confirmed** by this experiment."
+    smoothers = [a for a in spec.agents if a in SMOOTHERS]
+    if smoothers:
+        lines.append(
+            f"- The smoothing reference ({', '.join(smoothers)}) is what FastSLAM approximates, not a competitor: "
+            "it is left out of the claim."
+        )
     return [head, "", *lines]
 
 
@@ -297,17 +326,24 @@ def write_outputs(spec: ExperimentSpec, records: list[TaskRecord], out: str | Pa
 def summary_table(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
     """Markdown rows of the per-agent means and intervals."""
     _, stem, label = position_metric(spec)
+    with_ratio = REFERENCE in spec.agents
+    ratio_head = f" {label} / {REFERENCE}'s, run by run (95% CI) |" if with_ratio else ""
     rows = [
-        f"| noise | agent | {label} [m] (95% CI) | landmark error [m] (95% CI) | NEES | wall time [s] |",
-        "|---|---|---|---|---:|---:|",
+        f"| noise | agent | {label} [m] (95% CI) |{ratio_head} landmark error [m] (95% CI) | NEES | wall time [s] |",
+        "|---|---|---|" + ("---|" if with_ratio else "") + "---|---:|---:|",
     ]
     for noise, block in summary["noise"].items():
         for name, v in block["agents"].items():
             p, lm = v[f"{stem}_ci95"], v["landmark_error_ci95"]
             runs = int(summary["runs"])
+            ratio = (
+                f" {v['ratio_to_reference_mean']:.2f} {_interval(v['ratio_to_reference_ci95'], runs, 2)} |"
+                if with_ratio
+                else ""
+            )
             rows.append(
-                f"| {noise} | {name} | {v[f'{stem}_mean']:.3f} {_interval(p, runs)} "
-                f"| {v['landmark_error_mean']:.3f} {_interval(lm, runs)} | {v['nees_mean']:.1f} "
+                f"| {noise} | {name} | {v[f'{stem}_mean']:.3f} {_interval(p, runs)} |{ratio}"
+                f" {v['landmark_error_mean']:.3f} {_interval(lm, runs)} | {v['nees_mean']:.1f} "
                 f"| {v['wall_time_s_mean']:.2f} |"
             )
     return rows

@@ -16,9 +16,11 @@ from typing import Any
 
 import numpy as np
 
+import slam_env
+from agents.evaluation import finite_mean
 from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S, LocalProcesses
 from agents.experiment.plugins import resolve_agent
-from agents.experiment.spec import ExperimentSpec
+from agents.experiment.spec import ExperimentSpec, SimulatedLogs
 from agents.experiment.store import (
     TaskRecord,
     check_output_folder,
@@ -35,10 +37,11 @@ __all__ = ["record_failure", "run_experiment", "run_task"]
 
 
 def _diagnostics(diag: dict[str, Any]) -> dict[str, Any]:
-    """The estimator's diagnostics without the per-scan N_eff list (its mean instead); {} when it reports none."""
+    """The estimator's diagnostics without the per-scan N_eff and NIS lists (the N_eff mean instead; the NIS
+    series is stored as an array); {} when it reports none."""
     if not diag:
         return {}
-    out = {k: v for k, v in diag.items() if k != "ess"}
+    out = {k: v for k, v in diag.items() if k not in ("ess", "nis")}
     out["ess_mean"] = float(np.mean(diag["ess"])) if diag.get("ess") else None
     return out
 
@@ -55,7 +58,9 @@ def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
         "true_poses": log.true_poses,
         "true_landmarks": log.true_landmarks,
     }
-    options = dict(spec.options)
+    if isinstance(spec.logs, SimulatedLogs):  # the figures draw the scenario's walls
+        arrays["walls"] = slam_env.load_scenario(spec.logs.scenario).walls
+    options = {"record_nis": True, **dict(spec.options)}  # NIS is a diagnostic: it moves no result
     records = []
     for position, name in enumerate(spec.agents):
         record: dict[str, Any] = {"agent": name, "status": "ok", "metrics": {}, "diagnostics": {}}
@@ -87,6 +92,12 @@ def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
                     f"agent{position}.nees_times": result.nees_times,
                 }
             )
+            nis = np.asarray(result.diagnostics.get("nis", []), dtype=np.float64)
+            if nis.size and nis.size == log.n_scans:  # one value per scan: the NIS over time
+                arrays[f"agent{position}.nis"] = nis
+                arrays[f"agent{position}.nis_times"] = log.times[log.scan_steps]
+                metrics["nis_mean"] = finite_mean(nis)
+                metrics["nis_median"] = float(np.nanmedian(nis)) if np.isfinite(nis).any() else float("nan")
         except Exception as err:  # one agent failing must not stop the others
             record["status"] = f"error: {type(err).__name__}: {err}"
             log_dir = Path(out) / "logs"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from statistics import NormalDist
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ def bootstrap_ci(
     return float(lo), float(hi)
 
 
-def paired_difference(a: np.ndarray, b: np.ndarray, **bootstrap: float) -> dict[str, float | int | list]:
+def paired_difference(a: np.ndarray, b: np.ndarray, **bootstrap: Any) -> dict[str, Any]:
     """Run-by-run difference a - b of the same runs (a paired comparison).
 
     Returns

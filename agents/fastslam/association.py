@@ -208,7 +208,7 @@ class _KnownScan:
 ASSOCIATIONS = ("known", "ml", "jcbb")
 
 
-def association_type(mode: str) -> type:
+def association_type(mode: str) -> Any:
     """The implementation of an association mode (one registry: a new mode is one more entry here)."""
     from agents.fastslam.jcbb import JointCompatibilityAssociation
     from agents.fastslam.ml import MaximumLikelihoodAssociation

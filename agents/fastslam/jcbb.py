@@ -18,6 +18,7 @@ module holds the search over a scan's few measurements.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from scipy.stats import chi2
@@ -79,7 +80,7 @@ def joint_search(
     k_count = innovation.shape[0]
     options = [np.flatnonzero(compatible[k]) for k in range(k_count)]
     best: list[int] = [-1] * k_count
-    best_score = (0, np.inf)  # (pairs, joint distance)
+    best_score: tuple[int, float] = (0, math.inf)  # (pairs, joint distance)
     nodes = 0
 
     def joint_distance(pairs: list[tuple[int, int]]) -> float:
@@ -105,8 +106,8 @@ def joint_search(
             if score[0] > best_score[0] or (score[0] == best_score[0] and score[1] < best_score[1]):
                 best_score = score
                 best = [-1] * k_count
-                for kk, c in pairs:
-                    best[kk] = c
+                for kk, column in pairs:
+                    best[kk] = column
             return
         for c in options[k]:
             if c in used:

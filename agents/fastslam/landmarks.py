@@ -8,15 +8,42 @@ from agents.fastslam.backend import CompiledSteps
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SlotTransforms
 from agents.fastslam.proposal import joint_index
+from agents.gwi.angles import wrap_angle
 from agents.gwi.gaussian import kalman_update
 from agents.models import RangeBearingModel
 
-__all__ = ["initialise_landmarks", "update_landmarks"]
+__all__ = ["initialise_landmarks", "innovation_nis", "update_landmarks"]
 
 
 def _broadcast_like(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Poses (N, 3) shaped to broadcast against points (N, ..., d) of a rule."""
     return poses.reshape(poses.shape[0], *([1] * (points.ndim - 2)), 3)
+
+
+def innovation_nis(
+    model: RangeBearingModel,
+    measurement_noise_cov: np.ndarray,
+    poses: np.ndarray,
+    pose_covs: np.ndarray,
+    mu: np.ndarray,
+    sigma: np.ndarray,
+    z: np.ndarray,
+) -> np.ndarray:
+    """NIS nu^T S^-1 nu of measurement ``z`` (2,) against each particle's prediction, before the scan (N,).
+
+    ``nu = z - h(s_i, mu_ij)`` (bearing wrapped) and
+    ``S = Hs P_i Hs^T + Hm Sigma_ij Hm^T + R``, linearised (REFERENCE.md section 3): the
+    innovation of the predicted pose N(s_i, P_i) and landmark N(mu_ij, Sigma_ij). For a
+    consistent filter it follows chi-square with 2 degrees of freedom (mean 2). ``S`` is solved,
+    not inverted; it is positive definite since R is.
+    """
+    hs, hm = model.jacobians(poses, mu)
+    innovation = z - model.predict(poses, mu)
+    for dim in model.angle_dims:
+        innovation[..., dim] = wrap_angle(innovation[..., dim])
+    s = hs @ pose_covs @ np.swapaxes(hs, -1, -2) + hm @ sigma @ np.swapaxes(hm, -1, -2) + measurement_noise_cov
+    solved = np.linalg.solve(s, innovation[..., None])[..., 0]
+    return np.sum(innovation * solved, axis=-1)
 
 
 def update_landmarks(
@@ -37,10 +64,10 @@ def update_landmarks(
     at, lm = joint_index(ps.n, rows, slots)
     poses = ps.poses[at]
     if compiled is not None:
-        out = compiled.landmark_update(poses, ps.landmark_means[lm], ps.landmark_covs[lm], z, measurement_noise_cov)
-        if out is not None:
-            ps.landmark_means[lm], ps.landmark_covs[lm] = out[0], out[1]
-            return out[2]
+        fast = compiled.landmark_update(poses, ps.landmark_means[lm], ps.landmark_covs[lm], z, measurement_noise_cov)
+        if fast is not None:
+            ps.landmark_means[lm], ps.landmark_covs[lm] = fast[0], fast[1]
+            return fast[2]
 
     def h(mu: np.ndarray) -> np.ndarray:
         return model.predict(_broadcast_like(poses, mu), mu)

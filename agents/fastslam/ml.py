@@ -148,7 +148,7 @@ class MaximumLikelihoodAssociation:
             cols = self._candidate_columns(ps, z, cols)
         if not cols.size:
             return Choice(slots, status, np.zeros(n), np.ones(n, dtype=bool), np.zeros(n, dtype=bool))
-        nearby = ps.exists[:, cols].any(axis=1)  # a mapped landmark lies near the measurement
+        nearby = np.asarray(ps.exists[:, cols].any(axis=1))  # a mapped landmark lies near the measurement
         model = self.model
         mu, sigma = ps.landmark_means[:, cols], ps.landmark_covs[:, cols]  # (N, C, 2), (N, C, 2, 2)
         poses = ps.poses[:, None, :]
@@ -170,7 +170,7 @@ class MaximumLikelihoodAssociation:
         log_likelihood = np.where(available, log_likelihood, -np.inf)
         best = np.argmax(log_likelihood, axis=1)
         rows = np.arange(n)
-        found = available[rows, best]
+        found: np.ndarray = available[rows, best]
         d2_best = np.where(found, d2[rows, best], np.inf)
         slots = cols[best]
         status[d2_best < self.gate_accept] = UPDATE

@@ -16,6 +16,7 @@ proposal with each re-observed landmark of a scan and finally draws the pose
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +30,7 @@ from agents.models import MotionModel, RangeBearingModel
 __all__ = ["GWIProposal", "MotionSampling", "joint_index"]
 
 
-def joint_index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[object, object]:
+def joint_index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[Any, Any]:
     """Indices of the particles ``rows`` and of their landmark ``slots``: basic slices (views, no
     gather) when every particle takes part with the same slot, as with known association."""
     if len(rows) == n and (slots == slots[0]).all():
@@ -132,9 +133,9 @@ class GWIProposal:
         n, c = ps.n, control.size
         control_cov = self.control_noise_cov * (self.nominal_dt / dt)
         if self.compiled is not None:
-            out = self.compiled.predict(ps.poses, ps.pose_covs, control, control_cov, dt)
-            if out is not None:
-                ps.poses, ps.pose_covs = out
+            fast = self.compiled.predict(ps.poses, ps.pose_covs, control, control_cov, dt)
+            if fast is not None:
+                ps.poses, ps.pose_covs = fast
                 return
         mean = np.empty((n, 3 + c))
         mean[:, :3] = ps.poses
@@ -159,13 +160,13 @@ class GWIProposal:
         n = len(rows)
         at, lm = joint_index(ps.n, rows, slots)
         if self.compiled is not None:
-            out = self.compiled.proposal_update(
+            fast = self.compiled.proposal_update(
                 ps.poses[at], ps.pose_covs[at], ps.landmark_means[lm], ps.landmark_covs[lm], z,
                 self.measurement_noise_cov,
             )  # fmt: skip
-            if out is not None:
-                ps.poses[at], ps.pose_covs[at] = out[0], out[1]
-                return out[2]
+            if fast is not None:
+                ps.poses[at], ps.pose_covs[at] = fast[0], fast[1]
+                return fast[2]
         mean = np.empty((n, 5))
         mean[:, :3] = ps.poses[at]
         mean[:, 3:] = ps.landmark_means[lm]

@@ -115,6 +115,10 @@ class FastSLAMSettings:
         Where the slots' arithmetic runs: compiled kernels (the default when
         numba is installed) or the numpy reference; both draw the same random
         numbers in the same order (:mod:`agents.fastslam.backend`).
+    record_nis : bool
+        Record each scan's NIS in ``diagnostics()["nis"]``
+        (:meth:`agents.fastslam.FastSLAM._scan_nis`); off by default because it
+        costs a batched linearisation per scan. The experiment commands turn it on.
     """
 
     motion_model: MotionModel
@@ -139,6 +143,7 @@ class FastSLAMSettings:
     divergence_window: int = 50
     divergence_fraction: float = 0.45
     backend: str = dataclasses.field(default_factory=default_backend)
+    record_nis: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -185,7 +190,7 @@ class FastSLAMSettings:
             "divergence_fraction",
         ):
             put(name, _number(getattr(self, name), name))
-        for name in ("exact_weight", "revisit_drift"):
+        for name in ("exact_weight", "revisit_drift", "record_nis"):
             put(name, _boolean(getattr(self, name), name))
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive duration [s], got {self.dt!r}")

@@ -61,7 +61,10 @@ class Moments:
 class GWIRule(Protocol):
     """What every rule offers (the seam the estimators compose)."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The rule's short name."""
+        ...
 
     def transform(
         self,

@@ -68,7 +68,7 @@ def merge_timeline(
     offsets = np.concatenate([[0], np.cumsum(counts)])
 
     def flat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
-        chosen = [np.asarray(parts[s], dtype=dtype) for s in kept]
+        chosen: list[np.ndarray] = [np.asarray(parts[s], dtype=dtype) for s in kept]
         return np.concatenate(chosen) if chosen else np.zeros(0, dtype)
 
     metadata = {**metadata, "scans_outside_odometry": int(len(scan_times) - len(kept)), "start_time": start}

@@ -410,3 +410,38 @@ def test_known_ids_beyond_the_initial_capacity_grow_the_map():
     est.update(np.array([100, 7]), np.array([8.0, 6.0]), np.array([-0.2, 0.3]))
     assert est.estimate().landmark_ids.tolist() == [2, 7, 100]
     assert est.particles.capacity > 100
+
+
+def test_nis_is_recorded_on_request_and_moves_nothing(paper41_log):
+    """record_nis adds one NIS per scan (near 2 for fastslam2 at low noise) and leaves every particle as it was."""
+    plain = agents.for_log("fastslam2", paper41_log, n_particles=30, seed=3)
+    with_nis = agents.for_log("fastslam2", paper41_log, n_particles=30, seed=3, record_nis=True)
+    a, b = agents.replay(plain, paper41_log), agents.replay(with_nis, paper41_log)
+    np.testing.assert_array_equal(a.path, b.path)
+    np.testing.assert_array_equal(plain.particles.landmark_means, with_nis.particles.landmark_means)
+    assert a.diagnostics["nis"] == []
+    nis = np.asarray(b.diagnostics["nis"])
+    assert nis.shape == (paper41_log.n_scans,)
+    assert np.isnan(nis[0])  # the first scan re-observes nothing
+    assert 1.5 < np.nanmean(nis) < 3.5
+
+
+def test_innovation_nis_matches_the_formula():
+    from agents.fastslam.landmarks import innovation_nis
+    from agents.models import RangeBearingModel
+
+    model, rng = RangeBearingModel(), np.random.default_rng(0)
+    poses = np.array([[0.0, 0.0, 0.3], [1.0, -2.0, -3.0]])
+    pose_covs = np.array([np.diag([0.1, 0.2, 0.01]), np.diag([0.0, 0.0, 0.0])])
+    mu = np.array([[5.0, 1.0], [-4.0, -2.5]])
+    sigma = np.array([[[0.3, 0.1], [0.1, 0.2]], np.eye(2) * 0.05])
+    r = np.diag([0.01, 0.001])
+    z = model.predict(poses, mu) + rng.normal(0, 0.2, (2, 2))
+    z[1, 1] = model.predict(poses[1], mu[1])[1] + np.pi - 0.05 + 2 * np.pi  # the innovation must wrap
+    got = innovation_nis(model, r, poses, pose_covs, mu, sigma, z)
+    for i in range(2):
+        hs, hm = model.jacobians(poses[i], mu[i])
+        nu = z[i] - model.predict(poses[i], mu[i])
+        nu[1] = (nu[1] + np.pi) % (2 * np.pi) - np.pi
+        s = hs @ pose_covs[i] @ hs.T + hm @ sigma[i] @ hm.T + r
+        assert got[i] == pytest.approx(nu @ np.linalg.inv(s) @ nu, rel=1e-10)

@@ -37,9 +37,18 @@ class WholeEstimatesOnly:
         return self.inner.path
 
 
-@pytest.mark.parametrize("association", ["known", "ml"])
-def test_partial_estimates_equal_the_whole_estimate(association, paper41_log):
-    est = agents.make("hybrid", paper41_log, n_particles=20, seed=3, association=association)
+def _estimator(name: str, log):
+    if name.startswith("gtsam"):  # the smoothing reference (agents.reference) reports them too
+        pytest.importorskip("gtsam")
+        from agents.experiment.plugins import resolve_agent
+
+        return resolve_agent(name)(log, 1, 0)
+    return agents.make("hybrid", log, n_particles=20, seed=3, association=name)
+
+
+@pytest.mark.parametrize("name", ["known", "ml", "gtsam-isam2", "gtsam-batch"])
+def test_partial_estimates_equal_the_whole_estimate(name, paper41_log):
+    est = _estimator(name, paper41_log)
     assert isinstance(est, ReportsPartialEstimates)
     est.reset(paper41_log.initial_pose)
     for k, obs in enumerate(paper41_log.observations()):

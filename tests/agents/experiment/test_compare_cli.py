@@ -23,6 +23,8 @@ AGENT_KEYS = {
     "nees_mean",
     "nees_median",
     "landmark_nees_mean",
+    "nis_mean",
+    "nis_median",
     "wall_time_s_mean",
 }
 PAIR_KEYS = {
@@ -109,8 +111,12 @@ def test_report_explains_the_nees_with_its_band(quick_run):
     assert rows == [
         f"| low | hybrid | {summary['noise']['low']['agents']['hybrid']['nees_mean']:.1f} "
         f"| {summary['noise']['low']['agents']['hybrid']['nees_median']:.1f} "
-        f"| {summary['noise']['low']['agents']['hybrid']['landmark_nees_mean']:.1f} |"
+        f"| {summary['noise']['low']['agents']['hybrid']['landmark_nees_mean']:.1f} "
+        f"| {summary['noise']['low']['agents']['hybrid']['nis_mean']:.2f} "
+        f"| {summary['noise']['low']['agents']['hybrid']['nis_median']:.2f} |"
     ]
+    assert "NIS is the same test on each scan's innovations" in section and "averages 2" in section
+    assert 1.0 < summary["noise"]["low"]["agents"]["hybrid"]["nis_median"] < 4.0
 
 
 def test_nees_band_is_the_chi_square_interval():

@@ -1,0 +1,48 @@
+"""The documentation site: the tutorials' Python code runs, and the site builds without a warning."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TUTORIALS = sorted((ROOT / "docs" / "tutorials").glob("*.md"))
+BLOCKS = [
+    (page.stem, i, block)
+    for page in TUTORIALS
+    for i, block in enumerate(re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S))
+]
+
+
+def test_every_use_has_a_tutorial_page():
+    assert {p.stem for p in TUTORIALS} == {"environment", "plugin-estimator", "comparison", "real-data"}
+    nav = (ROOT / "mkdocs.yml").read_text()
+    assert all(f"tutorials/{p.name}" in nav for p in TUTORIALS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("page", "index", "block"), BLOCKS, ids=[f"{p}-{i}" for p, i, _ in BLOCKS])
+def test_tutorial_code_runs(page, index, block, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, f"docs/tutorials/{page}.md block {index}", "exec"), {"__name__": "__docs__"})
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("mkdocs") is None and not (Path(sys.executable).parent / "mkdocs").exists(),
+                    reason="mkdocs is not installed (the docs or test extra)")  # fmt: skip
+def test_site_builds_strictly_with_the_api_reference(tmp_path):
+    mkdocs = shutil.which("mkdocs") or str(Path(sys.executable).parent / "mkdocs")
+    done = subprocess.run(
+        [mkdocs, "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    reference = (tmp_path / "site" / "api" / "reference" / "index.html").read_text()
+    assert "SmoothingReference" in reference and "batch" in reference
+    fastslam = (tmp_path / "site" / "api" / "fastslam" / "index.html").read_text()
+    assert "FastSLAMSettings" in fastslam
