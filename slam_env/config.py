@@ -221,6 +221,9 @@ class NoiseConfig(_Config):
         return np.diag([self.sigma_r**2, self.sigma_b**2])
 
 
+#: The named noise levels (sigma_v [m/s], sigma_g [rad], sigma_r [m], sigma_b [rad]): ``low`` and ``high``
+#: are the seed paper's two levels; ``bailey`` is the default of Tim Bailey's FastSLAM reference code
+#: (the low level with 3 deg of steering noise instead of 1 deg).
 NOISE_PRESETS: dict[str, NoiseConfig] = {
     "low": NoiseConfig(0.3, math.radians(1.0), 0.1, math.radians(1.0)),
     "high": NoiseConfig(0.5, math.radians(2.0), 0.1, math.radians(6.0)),
