@@ -8,26 +8,25 @@ runs.csv and logs/), 2 for bad options (before any work), 130 on Ctrl-C
 from __future__ import annotations
 
 import argparse
-import os
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.experiment.errors import run_command
-from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S
-from agents.experiment.options import add_estimator_arguments, add_log_arguments, agent_names, spec_from_arguments
+from agents.experiment.errors import run_command, run_stoppable
+from agents.experiment.options import (
+    add_estimator_arguments,
+    add_executor_arguments,
+    add_log_arguments,
+    agent_names,
+    executor_from_arguments,
+    spec_from_arguments,
+)
 from agents.experiment.plugins import AgentSpecError
 from agents.experiment.runner import run_experiment
 from agents.experiment.spec import DEFAULT_AGENTS, DatasetLogs
-from agents.experiment.store import ConfigMismatchError
 
 QUICK = {"runs": 2, "particles": 30}
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,17 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=int, default=None, help="first simulator seed (0); with --dataset utias the first robot (1)"
     )
     add_estimator_arguments(parser)
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (all cores)")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (results/)")
     parser.add_argument("--quick", action="store_true", help="smoke configuration: 2 runs, 30 particles")
     parser.add_argument("--animate", action="store_true", help="also write a GIF of the first run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument(
-        "--run-timeout",
-        type=float,
-        default=DEFAULT_RUN_TIMEOUT_S,
-        help=f"seconds one run may take before it is stopped and recorded as failed ({DEFAULT_RUN_TIMEOUT_S:g})",
-    )
+    add_executor_arguments(parser)
     parser.add_argument(
         "--force-resume",
         action="store_true",
@@ -80,37 +73,25 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     runs = args.runs if args.runs is not None else default_runs
     particles = args.particles if args.particles is not None else (QUICK["particles"] if args.quick else 100)
     first = args.seed if args.seed is not None else (1 if args.dataset == "utias" else 0)
-    if args.jobs < 1:
-        parser.error(f"--jobs must be >= 1, got {args.jobs}")
-    if not args.run_timeout > 0:
-        parser.error(f"--run-timeout must be a positive number of seconds, got {args.run_timeout}")
     try:
+        executor = executor_from_arguments(args)
         spec = spec_from_arguments(args, args.agents, noise=args.noise, runs=runs, first=first, particles=particles)
         if isinstance(spec.logs, DatasetLogs):  # a dataset that cannot be read is the user's to fix: say so now
             spec.logs.load(*spec.tasks()[0])
-    except (ValueError, TypeError, OSError, AgentSpecError) as err:
+    except (ValueError, TypeError, OSError, ImportError, AgentSpecError) as err:
         parser.error(str(err))  # exit code 2, before any work
 
     from agents.experiment.report import summary_table, write_outputs
 
     start = time.perf_counter()
-    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM stops the experiment as Ctrl-C does
-    try:
-        records = run_experiment(
-            spec,
-            args.out,
-            jobs=args.jobs,
-            progress=not args.no_progress,
-            force_resume=args.force_resume,
-            run_timeout=args.run_timeout,
-        )
-    except ConfigMismatchError as err:
-        parser.error(str(err))
-    except KeyboardInterrupt:
-        print("\ninterrupted: finished runs are kept; run the same command again to resume", file=sys.stderr)
+    records = run_stoppable(  # SIGTERM stops the experiment as Ctrl-C does
+        parser,
+        lambda: run_experiment(
+            spec, args.out, progress=not args.no_progress, force_resume=args.force_resume, executor=executor
+        ),
+    )
+    if records is None:
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     summary = write_outputs(spec, records, args.out)
     if args.animate:
         from agents.experiment.animate import animate_run

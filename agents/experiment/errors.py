@@ -3,13 +3,39 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TypeVar
 
-__all__ = ["report_internal_error", "run_command"]
+__all__ = ["report_internal_error", "run_command", "run_stoppable"]
+
+T = TypeVar("T")
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def run_stoppable(parser: argparse.ArgumentParser, work: Callable[[], T]) -> T | None:
+    """Run a command's long work with SIGTERM acting as Ctrl-C. An output folder that holds another
+    experiment is the user's mistake (``parser.error``: exit code 2); an interruption prints how to
+    resume and returns None (the command then exits 130: what finished is kept)."""
+    from agents.experiment.store import ConfigMismatchError
+
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return work()
+    except ConfigMismatchError as err:
+        parser.error(str(err))
+    except KeyboardInterrupt:
+        print("\ninterrupted: finished runs are kept; run the same command again to resume", file=sys.stderr)
+        return None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def report_internal_error(err: BaseException, out: Path) -> int:

@@ -1,4 +1,12 @@
-"""Where tasks run: each in its own worker process, a few at a time, with a time limit.
+"""Where tasks run, behind one seam (:class:`Executor`): local worker processes, or a Dask cluster.
+
+:class:`LocalProcesses` (the default) runs each task in its own worker process, a few at a time,
+with a time limit. :class:`DaskExecutor` submits the tasks to a Dask distributed cluster (or a
+``LocalCluster`` it starts); the workers need only the project installed, compute the tasks and send
+the results back, and this process stores each as it arrives, so a lost worker loses no finished
+task (Dask reschedules the tasks that were running on it).
+
+Local processes:
 
 A task that raises, exits its process (a plug-in calling ``os._exit``), is
 killed (the out-of-memory killer) or runs past ``run_timeout`` is recorded as
@@ -19,14 +27,13 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
-from agents.experiment.spec import ExperimentSpec
-from agents.experiment.store import task_path
+from agents.experiment.store import StoredExperiment, TaskKind, store_result, task_path
 
-__all__ = ["DEFAULT_RUN_TIMEOUT_S", "LocalProcesses"]
+__all__ = ["DEFAULT_RUN_TIMEOUT_S", "DaskExecutor", "Executor", "LocalProcesses"]
 
 #: The default limit of one task [s]: ten times the longest built-in task (Victoria Park's whole log
 #: with three agents, about 6 minutes here).
@@ -54,13 +61,21 @@ def _block_stop_signals(block: bool) -> None:
         signal.pthread_sigmask(signal.SIG_BLOCK if block else signal.SIG_UNBLOCK, _STOP_SIGNALS)
 
 
-def _worker(run: Callable[..., Path], spec: ExperimentSpec, group: str, index: int, out: Path) -> None:
+class Executor(Protocol):
+    """Runs the missing tasks of an experiment and yields each task's stored file as it is written."""
+
+    def run(self, kind: TaskKind, spec: StoredExperiment, out: Path, todo: list[tuple[str, int]]) -> Iterator[Path]:
+        """Compute ``todo`` with ``kind``, store each result in ``out``; a failed task is stored as failed."""
+        ...
+
+
+def _worker(kind: TaskKind, spec: StoredExperiment, group: str, index: int, out: Path) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what stops
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _block_stop_signals(False)  # the fork inherited the parent's blocked mask
     try:
-        run(spec, group, index, out)
+        store_result(out, spec, group, index, kind.compute(spec, group, index))
     except BaseException:
         log_dir = Path(out) / "logs"
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -87,14 +102,7 @@ class LocalProcesses:
             raise ValueError(f"run_timeout must be a positive number of seconds, got {run_timeout!r}")
         self.jobs, self.run_timeout = int(jobs), float(run_timeout)
 
-    def run(
-        self,
-        run: Callable[..., Path],
-        record_failure: Callable[[ExperimentSpec, str, int, Path, str], Path],
-        spec: ExperimentSpec,
-        out: Path,
-        todo: list[tuple[str, int]],
-    ) -> Iterator[Path]:
+    def run(self, kind: TaskKind, spec: StoredExperiment, out: Path, todo: list[tuple[str, int]]) -> Iterator[Path]:
         """Yield each task's run file as it is written (a failed task's too)."""
         context = multiprocessing.get_context("fork")
         queue = list(todo)
@@ -103,7 +111,7 @@ class LocalProcesses:
             while queue or running:
                 while queue and len(running) < self.jobs:
                     group, index = queue.pop(0)
-                    worker = context.Process(target=_worker, args=(run, spec, group, index, out), daemon=True)
+                    worker = context.Process(target=_worker, args=(kind, spec, group, index, out), daemon=True)
                     _block_stop_signals(True)  # a stop arrives after the fork, once the worker is registered
                     try:
                         worker.start()
@@ -120,14 +128,15 @@ class LocalProcesses:
                         worker.join()
                         del running[worker]
                         reason = f"timed out after {self.run_timeout:g} s (--run-timeout)"
-                        yield record_failure(spec, group, index, out, reason)
+                        yield store_result(out, spec, group, index, kind.failure(spec, group, index, reason))
                         continue
                     worker.join()
                     del running[worker]
                     if worker.exitcode == 0 and task_path(out, group, index).exists():
                         yield task_path(out, group, index)
                         continue
-                    yield record_failure(spec, group, index, out, _reason(worker.exitcode, group, index))
+                    reason = _reason(worker.exitcode, group, index)
+                    yield store_result(out, spec, group, index, kind.failure(spec, group, index, reason))
         finally:  # interrupted (or a failure while recording): stop every worker, keep what finished
             for worker in running:
                 worker.kill()
@@ -141,3 +150,73 @@ def _reason(code: int | None, group: str, index: int) -> str:
     if code is not None and code < 0:
         return f"the worker was killed by signal {signal.Signals(-code).name}"
     return f"the worker exited with code {code}"
+
+
+class DaskExecutor:
+    """Run tasks on a Dask distributed cluster (the ``dask`` extra: ``pip install -e ".[dask]"``).
+
+    Each task is one Dask task: a worker computes it (:attr:`TaskKind.compute`) and sends the
+    :class:`~agents.experiment.store.TaskResult` back; this process stores each as it arrives, in
+    the order they finish. The workers need only the project installed (not the output folder). A
+    worker that dies takes no finished task with it: the scheduler reschedules its running tasks on
+    the other workers (up to Dask's ``distributed.scheduler.allowed-failures``, default 3; past that
+    the task is stored as failed with the reason). A task that raises is retried ``retries`` times
+    and then stored as failed.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        The scheduler's address (``tcp://host:8786``). None: start a ``LocalCluster`` of
+        ``n_workers`` single-threaded worker processes on this machine for the run.
+    n_workers : int
+        Workers of the local cluster (ignored with ``scheduler``).
+    retries : int
+        Retries of a task that raised.
+    """
+
+    def __init__(self, scheduler: str | None = None, *, n_workers: int = 2, retries: int = 1) -> None:
+        if scheduler is not None and not (isinstance(scheduler, str) and scheduler):
+            raise ValueError(f"scheduler must be an address such as 'tcp://host:8786', got {scheduler!r}")
+        if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
+            raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+        self.scheduler, self.n_workers, self.retries = scheduler, n_workers, retries
+        _dask()  # a missing extra is an ImportError here, before any work
+
+    def run(self, kind: TaskKind, spec: StoredExperiment, out: Path, todo: list[tuple[str, int]]) -> Iterator[Path]:
+        """Submit every task of ``todo`` and store each result as it arrives."""
+        distributed = _dask()
+        cluster = None
+        if self.scheduler is None:
+            cluster = distributed.LocalCluster(
+                n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+        client = distributed.Client(self.scheduler or cluster)
+        try:
+            futures = {
+                client.submit(kind.compute, spec, group, index, key=f"{group}-{index:05d}", pure=False,
+                              retries=self.retries): (group, index)
+                for group, index in todo
+            }  # fmt: skip
+            for future in distributed.as_completed(futures):
+                group, index = futures.pop(future)
+                try:
+                    result = future.result()
+                except Exception as err:  # the task raised every time, or its workers kept dying
+                    reason = f"{type(err).__name__}: {err} (on the Dask cluster)"
+                    yield store_result(out, spec, group, index, kind.failure(spec, group, index, reason))
+                    continue
+                yield store_result(out, spec, group, index, result)
+        finally:  # interrupted: cancel what has not finished; what finished is stored
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _dask() -> Any:
+    try:
+        import dask.distributed
+    except ImportError as error:
+        raise ImportError('the Dask executor needs dask.distributed: pip install -e ".[dask]"') from error
+    return dask.distributed

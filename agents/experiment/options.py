@@ -1,18 +1,29 @@
-"""Command-line pieces both commands share: the log options, the agent options and ``--option KEY=VALUE``."""
+"""Command-line pieces the commands share: the log, agent and executor options and ``--option KEY=VALUE``."""
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from agents.experiment.plugins import BASELINES, probe_log, resolve_agent
 from agents.experiment.spec import DatasetLogs, ExperimentSpec, SimulatedLogs
 from agents.fastslam import PRESETS, FastSLAMSettings, for_log
 from agents.fastslam.presets import plan_options
 
-__all__ = ["add_estimator_arguments", "add_log_arguments", "parse_option", "spec_from_arguments"]
+if TYPE_CHECKING:
+    from agents.experiment.executor import Executor
+
+__all__ = [
+    "add_estimator_arguments",
+    "add_executor_arguments",
+    "add_log_arguments",
+    "executor_from_arguments",
+    "parse_option",
+    "spec_from_arguments",
+]
 
 #: Settings that have their own flags, so ``--option`` may not set them.
 _OWN_FLAGS = {"n_particles": "--particles", "association": "--association"}
@@ -85,6 +96,44 @@ def add_estimator_arguments(parser: argparse.ArgumentParser) -> None:
         + ", ".join(settings)
         + "; or a preset's plan option (ufastslam: ut=julier|kim2008). Example: --option exact_weight=true",
     )
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where the tasks run: local worker processes (``--jobs``, ``--run-timeout``) or a Dask cluster."""
+    from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S
+
+    cores = os.cpu_count() or 1
+    parser.add_argument("--executor", choices=("local", "dask"), default="local",
+                        help="local worker processes (default) or a Dask cluster (the dask extra)")  # fmt: skip
+    parser.add_argument("--jobs", type=int, default=cores, help="local: parallel processes (all cores)")
+    parser.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S,
+                        help=f"local: seconds one task may take before it is stopped and recorded as failed "
+                        f"({DEFAULT_RUN_TIMEOUT_S:g})")  # fmt: skip
+    parser.add_argument("--scheduler", help="dask: the scheduler's address; without it a LocalCluster runs here")
+    parser.add_argument("--workers", type=int, default=cores,
+                        help="dask without --scheduler: worker processes of the LocalCluster (all cores)")  # fmt: skip
+
+
+def executor_from_arguments(args: argparse.Namespace) -> Executor:
+    """The executor the options of :func:`add_executor_arguments` ask for.
+
+    Raises
+    ------
+    ValueError
+        For ``--jobs`` or ``--workers`` below 1, a non-positive ``--run-timeout``, or ``--scheduler``
+        without ``--executor dask``; ``ImportError`` for Dask without the extra.
+    """
+    from agents.experiment.executor import DaskExecutor, LocalProcesses
+
+    if args.jobs < 1 or args.workers < 1:
+        raise ValueError(f"--jobs and --workers must be >= 1, got {args.jobs} and {args.workers}")
+    if not args.run_timeout > 0:
+        raise ValueError(f"--run-timeout must be a positive number of seconds, got {args.run_timeout}")
+    if args.executor == "dask":
+        return DaskExecutor(args.scheduler, n_workers=args.workers)
+    if args.scheduler is not None:
+        raise ValueError("--scheduler applies to --executor dask")
+    return LocalProcesses(args.jobs, args.run_timeout)
 
 
 def agent_names() -> str:

@@ -18,22 +18,33 @@ import numpy as np
 
 import slam_env
 from agents.evaluation import finite_mean
-from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S, LocalProcesses
+from agents.experiment.executor import DEFAULT_RUN_TIMEOUT_S, Executor, LocalProcesses
 from agents.experiment.plugins import resolve_agent
 from agents.experiment.spec import ExperimentSpec, SimulatedLogs
 from agents.experiment.store import (
+    StoredExperiment,
+    TaskKind,
     TaskRecord,
+    TaskResult,
     check_output_folder,
     load_records,
     pending_tasks,
     quarantine_damaged,
     remove_stale_temporaries,
-    write_task,
+    store_result,
 )
 from agents.fastslam.backend import warm_up
 from agents.replay import replay
 
-__all__ = ["record_failure", "run_experiment", "run_task"]
+__all__ = [
+    "COMPARISON_TASKS",
+    "compute_task",
+    "failed_task",
+    "record_failure",
+    "run_experiment",
+    "run_task",
+    "run_tasks",
+]
 
 
 def _diagnostics(diag: dict[str, Any]) -> dict[str, Any]:
@@ -46,10 +57,10 @@ def _diagnostics(diag: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
-    """Load one log, replay every agent on it, write the task's file atomically; return its path.
+def compute_task(spec: ExperimentSpec, group: str, index: int) -> TaskResult:
+    """Load one log and replay every agent on it (nothing is written: :func:`run_task` stores it).
 
-    An agent that fails is recorded with its error (the traceback goes to
+    An agent that fails is recorded with its error (its traceback is kept for
     ``<out>/logs/``) and the others go on.
     """
     log = spec.logs.load(group, index)
@@ -62,6 +73,7 @@ def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
         arrays["walls"] = slam_env.load_scenario(spec.logs.scenario).walls
     options = {"record_nis": True, **dict(spec.options)}  # NIS is a diagnostic: it moves no result
     records = []
+    logs: dict[str, str] = {}
     for position, name in enumerate(spec.agents):
         record: dict[str, Any] = {"agent": name, "status": "ok", "metrics": {}, "diagnostics": {}}
         try:
@@ -100,24 +112,36 @@ def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
                 metrics["nis_median"] = float(np.nanmedian(nis)) if np.isfinite(nis).any() else float("nan")
         except Exception as err:  # one agent failing must not stop the others
             record["status"] = f"error: {type(err).__name__}: {err}"
-            log_dir = Path(out) / "logs"
-            log_dir.mkdir(parents=True, exist_ok=True)
-            (log_dir / f"{group}_seed{index:05d}_agent{position}.log").write_text(
+            logs[f"{group}_seed{index:05d}_agent{position}.log"] = (
                 f"agent {name!r}, {group!r}, index {index}\n\n{traceback.format_exc()}"
             )
         records.append(record)
-    return write_task(Path(out), spec, group, index, records, arrays)
+    return TaskResult(records, arrays, logs)
 
 
-def record_failure(spec: ExperimentSpec, group: str, index: int, out: Path, reason: str) -> Path:
-    """Store a task whose worker failed as a whole: every agent's status is the reason."""
+def failed_task(spec: ExperimentSpec, group: str, index: int, reason: str) -> TaskResult:
+    """A task whose worker failed as a whole: every agent's status is the reason."""
     try:
         log = spec.logs.load(group, index)
         arrays = {"times": log.times, "true_poses": log.true_poses, "true_landmarks": log.true_landmarks}
     except Exception:  # the log itself was the trouble: keep the record, without arrays
         arrays = {"times": np.zeros(0), "true_poses": np.zeros((0, 3)), "true_landmarks": np.zeros((0, 2))}
     records = [{"agent": name, "status": f"error: {reason}", "metrics": {}, "diagnostics": {}} for name in spec.agents]
-    return write_task(Path(out), spec, group, index, records, arrays)
+    return TaskResult(records, arrays)
+
+
+#: The tasks of a comparison, for the executors.
+COMPARISON_TASKS = TaskKind(compute_task, failed_task)
+
+
+def run_task(spec: ExperimentSpec, group: str, index: int, out: Path) -> Path:
+    """Compute one task (:func:`compute_task`) and write its file atomically; return its path."""
+    return store_result(Path(out), spec, group, index, compute_task(spec, group, index))
+
+
+def record_failure(spec: ExperimentSpec, group: str, index: int, out: Path, reason: str) -> Path:
+    """Store a task whose worker failed as a whole (:func:`failed_task`)."""
+    return store_result(Path(out), spec, group, index, failed_task(spec, group, index, reason))
 
 
 def run_experiment(
@@ -129,6 +153,7 @@ def run_experiment(
     on_finished: Callable[[Path], None] | None = None,
     force_resume: bool = False,
     run_timeout: float = DEFAULT_RUN_TIMEOUT_S,
+    executor: Executor | None = None,
 ) -> list[TaskRecord]:
     """Run the missing tasks of ``spec`` into ``out`` and return every finished task.
 
@@ -148,6 +173,9 @@ def run_experiment(
         (:func:`agents.experiment.store.check_output_folder`).
     run_timeout : float
         Seconds one task may take; a task past it is stopped and recorded as failed.
+    executor : Executor, optional
+        Where the tasks run; default ``LocalProcesses(jobs, run_timeout)``
+        (:class:`agents.experiment.executor.DaskExecutor` runs them on a Dask cluster).
 
     Raises
     ------
@@ -156,17 +184,38 @@ def run_experiment(
     AgentSpecError
         If an agent cannot be built (before any work).
     """
-    out = Path(out)
     for name in spec.agents:
         resolve_agent(name)  # fail before any work
+    executor = executor or LocalProcesses(jobs, run_timeout)
+    return run_tasks(COMPARISON_TASKS, spec, out, executor, progress=progress, on_finished=on_finished,
+                     force_resume=force_resume, label="slam-compare")  # fmt: skip
+
+
+def run_tasks(
+    kind: TaskKind,
+    spec: StoredExperiment,
+    out: str | Path,
+    executor: Executor,
+    *,
+    progress: bool = True,
+    on_finished: Callable[[Path], None] | None = None,
+    force_resume: bool = False,
+    label: str = "tasks",
+) -> list[TaskRecord]:
+    """Run the missing tasks of any stored experiment (a comparison, a sweep) and return every finished one.
+
+    The folder is checked and claimed, stale temporaries removed, damaged or foreign task files
+    quarantined; then only the tasks without a file are computed, each stored as it finishes.
+    """
+    out = Path(out)
     check_output_folder(spec, out, force_resume=force_resume)
     remove_stale_temporaries(out)
     quarantine_damaged(spec, out)  # damaged or foreign run files are named, moved aside and computed again
     todo = pending_tasks(spec, out)
-    bar = _progress(len(todo), progress)
+    bar = _progress(len(todo), progress, label)
     try:
         warm_up()  # compile or load the numba kernels once, before the workers are forked
-        for path in LocalProcesses(jobs, run_timeout).run(run_task, record_failure, spec, out, todo):
+        for path in executor.run(kind, spec, out, todo):
             bar.update(1)
             if on_finished is not None:
                 on_finished(path)
@@ -185,9 +234,9 @@ class _NoBar:
         pass
 
 
-def _progress(total: int, enabled: bool) -> Any:
+def _progress(total: int, enabled: bool, label: str) -> Any:
     if not enabled or total == 0:
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="run", desc="slam-compare", file=sys.stderr)
+    return tqdm(total=total, unit="task", desc=label, file=sys.stderr)

@@ -20,30 +20,75 @@ import os
 import time
 import warnings
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
-
-from agents.experiment.spec import ExperimentSpec
 
 __all__ = [
     "MAX_RUN_FILE_BYTES",
     "ConfigMismatchError",
     "DamagedRunError",
+    "StoredExperiment",
+    "TaskKind",
     "TaskRecord",
+    "TaskResult",
     "check_output_folder",
     "load_records",
     "pending_tasks",
     "quarantine_damaged",
     "read_task",
     "remove_stale_temporaries",
+    "store_result",
     "task_path",
     "write_task",
 ]
 
 #: A run file whose arrays would inflate beyond this [bytes] is refused before it is decompressed.
 MAX_RUN_FILE_BYTES = 512 * 1024**2
+
+
+class StoredExperiment(Protocol):
+    """What the store needs of an experiment: an :class:`agents.experiment.ExperimentSpec` or a
+    :class:`agents.experiment.sweep.SweepSpec`."""
+
+    def identity(self) -> dict[str, Any]:
+        """Everything a finished task depends on (JSON-able; recorded in config.json and every task file)."""
+        ...
+
+    def tasks(self) -> list[tuple[str, int]]:
+        """Every (group, index) task."""
+        ...
+
+
+@dataclasses.dataclass
+class TaskResult:
+    """What computing one task produced, before it is stored (it travels back from a Dask worker).
+
+    Attributes
+    ----------
+    agents : list of dict
+        Per agent: ``agent``, ``status``, ``metrics``, ``diagnostics``.
+    arrays : dict
+        The task's arrays.
+    logs : dict
+        File name -> text for ``<out>/logs/`` (the tracebacks of failed agents).
+    """
+
+    agents: list[dict[str, Any]]
+    arrays: dict[str, np.ndarray]
+    logs: dict[str, str] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskKind:
+    """How the tasks of one kind of experiment are computed: ``compute(spec, group, index)`` and, for a task
+    whose worker failed as a whole, ``failure(spec, group, index, reason)``; both return a :class:`TaskResult`.
+    Both must be importable functions (a Dask worker imports them)."""
+
+    compute: Callable[[Any, str, int], TaskResult]
+    failure: Callable[[Any, str, int, str], TaskResult]
 
 
 class ConfigMismatchError(ValueError):
@@ -95,7 +140,12 @@ def _checksum(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
 
 
 def write_task(
-    out: Path, spec: ExperimentSpec, group: str, index: int, agents: list[dict[str, Any]], arrays: dict[str, np.ndarray]
+    out: Path,
+    spec: StoredExperiment,
+    group: str,
+    index: int,
+    agents: list[dict[str, Any]],
+    arrays: dict[str, np.ndarray],
 ) -> Path:
     """Write one task's file atomically (a temporary file renamed into place), with its checksum."""
     meta: dict[str, Any] = {"identity": spec.identity(), "group": group, "index": index, "agents": agents}
@@ -109,7 +159,17 @@ def write_task(
     return path
 
 
-def read_task(path: Path, spec: ExperimentSpec | None = None) -> TaskRecord:
+def store_result(out: Path, spec: StoredExperiment, group: str, index: int, result: TaskResult) -> Path:
+    """Write a computed task: its logs to ``<out>/logs/``, then its file (:func:`write_task`)."""
+    if result.logs:
+        log_dir = Path(out) / "logs"
+        log_dir.mkdir(parents=True, exist_ok=True)
+        for name, text in result.logs.items():
+            (log_dir / name).write_text(text)
+    return write_task(Path(out), spec, group, index, result.agents, result.arrays)
+
+
+def read_task(path: Path, spec: StoredExperiment | None = None) -> TaskRecord:
     """A task file back as a :class:`TaskRecord`, checked.
 
     Raises
@@ -151,7 +211,7 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
     return stale
 
 
-def quarantine_damaged(spec: ExperimentSpec, out: Path) -> list[tuple[Path, str]]:
+def quarantine_damaged(spec: StoredExperiment, out: Path) -> list[tuple[Path, str]]:
     """Move every damaged or foreign run file of ``spec``'s tasks to ``<out>/runs/.quarantine/``.
 
     Each is named in a ``RuntimeWarning``; the task is then computed again.
@@ -173,7 +233,7 @@ def quarantine_damaged(spec: ExperimentSpec, out: Path) -> list[tuple[Path, str]
     return moved
 
 
-def check_output_folder(spec: ExperimentSpec, out: Path, *, force_resume: bool = False) -> None:
+def check_output_folder(spec: StoredExperiment, out: Path, *, force_resume: bool = False) -> None:
     """Refuse an output folder that holds another experiment or cannot be written; record this one's identity.
 
     ``force_resume`` takes the folder over: ``config.json`` is rewritten, and
@@ -208,11 +268,11 @@ def check_output_folder(spec: ExperimentSpec, out: Path, *, force_resume: bool =
         raise ConfigMismatchError(f"--out {out}: cannot write there ({err.strerror or err})") from None
 
 
-def pending_tasks(spec: ExperimentSpec, out: Path) -> list[tuple[str, int]]:
+def pending_tasks(spec: StoredExperiment, out: Path) -> list[tuple[str, int]]:
     """The (group, index) tasks with no finished file yet."""
     return [(g, i) for g, i in spec.tasks() if not task_path(out, g, i).exists()]
 
 
-def load_records(spec: ExperimentSpec, out: str | Path) -> list[TaskRecord]:
+def load_records(spec: StoredExperiment, out: str | Path) -> list[TaskRecord]:
     """Every finished task of ``spec`` in ``out``, in (group, index) order (checked)."""
     return [read_task(task_path(Path(out), g, i), spec) for g, i in spec.tasks() if task_path(Path(out), g, i).exists()]

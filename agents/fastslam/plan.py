@@ -3,18 +3,30 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from agents.gwi import GWIRule, Moments, SqrtReport
+from agents.gwi import CubatureRule, GWIRule, Linearization, Moments, SqrtReport, UnscentedTransform
 
-__all__ = ["SLOTS", "Plan", "SlotTransforms"]
+__all__ = ["PLAN_LETTERS", "SLOTS", "Plan", "SlotTransforms", "all_plan_codes", "parse_plan", "plan_code"]
 
 #: The four rule slots of the unified step (REFERENCE.md section 3, seed Eqs. 4-13).
 SLOTS = ("proposal_prediction", "proposal_update", "landmark_update", "landmark_init")
 #: Where a square root is taken outside a rule: drawing the pose from the proposal.
 SAMPLING = "sampling"
+
+
+#: The plan notation's letters: one per slot, in :data:`SLOTS` order (``"CCUU"`` or ``"C C U U"`` is the
+#: hybrid). ``-`` in both proposal slots is FastSLAM 1.0's motion sampling.
+PLAN_LETTERS: dict[str, Callable[[], GWIRule]] = {
+    "L": Linearization,
+    "U": UnscentedTransform,  # Julier's form of the seed paper: alpha 1, beta 0, kappa 3 - n
+    "C": CubatureRule,
+}
+MOTION_SAMPLING = "-"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +62,63 @@ class Plan:
         return {
             slot: ("motion sampling" if getattr(self, slot) is None else getattr(self, slot).name) for slot in SLOTS
         }
+
+
+def parse_plan(code: str) -> Plan:
+    """The :class:`Plan` of a plan code: four letters of :data:`PLAN_LETTERS` (or ``-``), one per slot.
+
+    Spaces and commas between the letters are ignored: ``"C C U U"``, ``"C,C,U,U"`` and ``"CCUU"``
+    are the same plan. ``"--LL"`` is FastSLAM 1.0.
+
+    Raises
+    ------
+    ValueError
+        For a code that is not four such letters, or ``-`` in one proposal slot only or in a landmark slot.
+    """
+    if not isinstance(code, str):
+        raise TypeError(f"a plan code must be a string such as 'C C U U', got {type(code).__name__}")
+    letters = [c for c in code.upper() if c not in " ,"]
+    valid = sorted(PLAN_LETTERS) + [MOTION_SAMPLING]
+    if len(letters) != len(SLOTS) or any(c not in valid for c in letters):
+        raise ValueError(
+            f"plan code {code!r}: expected {len(SLOTS)} letters of {valid}, one per slot {list(SLOTS)} (e.g. 'C C U U')"
+        )
+    rules: list[Any] = [None if c == MOTION_SAMPLING else PLAN_LETTERS[c]() for c in letters]
+    try:
+        return Plan(*rules)
+    except ValueError as err:
+        raise ValueError(f"plan code {code!r}: {err} ('-' is for both proposal slots only)") from None
+
+
+def plan_code(plan: Plan) -> str:
+    """The compact code of ``plan`` (``"CCUU"``), the inverse of :func:`parse_plan`.
+
+    Raises
+    ------
+    ValueError
+        When a slot holds a rule the notation has no letter for (a scaled unscented transform, a
+        user's own rule).
+    """
+    letters = []
+    for slot in SLOTS:
+        rule = getattr(plan, slot)
+        if rule is None:
+            letters.append(MOTION_SAMPLING)
+            continue
+        letter = next((k for k, make in PLAN_LETTERS.items() if repr(make()) == repr(rule)), None)
+        if letter is None:
+            raise ValueError(f"plan {plan.describe()}: {slot}'s rule {rule!r} has no letter in {sorted(PLAN_LETTERS)}")
+        letters.append(letter)
+    return "".join(letters)
+
+
+def all_plan_codes(*, motion_sampling: bool = True) -> list[str]:
+    """Every plan of the notation: the 81 proposal plans, then (``motion_sampling``) the 9 FastSLAM 1.0 plans."""
+    rules = sorted(PLAN_LETTERS)
+    codes = ["".join(c) for c in itertools.product(rules, repeat=len(SLOTS))]
+    if motion_sampling:
+        codes += [MOTION_SAMPLING * 2 + "".join(c) for c in itertools.product(rules, repeat=2)]
+    return codes
 
 
 class SlotTransforms:

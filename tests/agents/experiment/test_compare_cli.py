@@ -383,3 +383,21 @@ def test_an_internal_error_is_one_line_and_a_log(tmp_path, tiny_scenario, monkey
     logs = list((out / "logs").glob("internal_error_*.log"))
     assert len(logs) == 1 and "the report broke" in logs[0].read_text()
     assert len(list((out / "runs" / "low").glob("seed_*.npz"))) == 1  # what finished is kept
+
+
+@pytest.mark.slow
+def test_the_comparison_on_a_dask_cluster_gives_the_local_numbers(tmp_path, tiny_scenario):
+    pytest.importorskip("dask.distributed")
+    args = ["--scenario", tiny_scenario, "--runs", "2", "--particles", "10", "--noise", "low", "--no-progress",
+            "--agents", "fastslam2", "hybrid"]  # fmt: skip
+    assert main([*args, "--jobs", "2", "--out", str(tmp_path / "local")]) == 0
+    assert main([*args, "--executor", "dask", "--workers", "2", "--out", str(tmp_path / "dask")]) == 0
+    local, dask = ((tmp_path / name / "runs.csv").read_text().splitlines() for name in ("local", "dask"))
+    drop_time = [",".join(f for i, f in enumerate(row.split(",")) if i != 8) for row in local]  # wall time differs
+    assert drop_time == [",".join(f for i, f in enumerate(row.split(",")) if i != 8) for row in dask]
+
+
+def test_scheduler_without_dask_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--scheduler", "tcp://127.0.0.1:8786", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2 and "--scheduler applies to --executor dask" in capsys.readouterr().err

@@ -179,7 +179,7 @@ def test_workers_die_with_a_killed_parent(tmp_path, tiny_scenario, plugin):
     assert not any(_alive(w) for w in workers)
 
 
-def _sleep_task(spec, group, index, out):
+def _sleep_task(spec, group, index):
     time.sleep(60)
 
 
@@ -189,6 +189,7 @@ def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, m
     import multiprocessing.context
 
     from agents.experiment.executor import LocalProcesses
+    from agents.experiment.store import TaskKind
 
     started = []
     original = multiprocessing.context.ForkProcess.start
@@ -200,6 +201,6 @@ def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, m
 
     monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", start_then_interrupt)
     with pytest.raises(KeyboardInterrupt):
-        list(LocalProcesses(jobs=1).run(_sleep_task, None, None, tmp_path, [("low", 0)]))
+        list(LocalProcesses(jobs=1).run(TaskKind(_sleep_task, None), None, tmp_path, [("low", 0)]))
     time.sleep(0.2)
     assert len(started) == 1 and not _alive(started[0])

@@ -1,0 +1,335 @@
+"""Sweeps: every rule plan (or estimator) over scenarios, noise levels, particle counts, association modes and seeds.
+
+A :class:`SweepSpec` is a grid. Its cells are the (scenario, noise, particles, association)
+combinations; each (cell, seed) is one task of the run store (:mod:`agents.experiment.store`):
+the cell's log is simulated once for the seed and every plan of the sweep is replayed on it, so
+the plans are compared on the same episodes, and with the same estimator seed (common random
+numbers), which makes the paired differences of :mod:`agents.experiment.sweep_report` sharper.
+The store makes a sweep resumable and growing (more seeds extend it) and checks every file.
+
+Plans are given in the notation of :func:`agents.fastslam.plan.parse_plan` (``"C C U U"``; ``-``
+for FastSLAM 1.0's motion sampling), as ``all`` (every plan of the notation: 81 proposal plans and
+9 FastSLAM 1.0 plans), or by the name of any agent ``slam-compare`` accepts (``hybrid``,
+``gtsam-isam2``, a plug-in ``module:Class``).
+
+A sweep is written as a TOML or JSON file with the keys of :class:`SweepSpec` (the same as the
+flags of ``slam-sweep``)::
+
+    plans = ["all"]
+    scenarios = ["paper41"]
+    noise = ["low", "high"]          # presets, or explicit values: "sigma_b=0.05,sigma_r=0.2"
+    particles = [100]
+    association = ["known"]
+    runs = 30
+    first_seed = 0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+import re
+import traceback
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import slam_env
+from agents.estimator import ASSOCIATION_MODES
+from agents.experiment.plugins import resolve_agent
+from agents.experiment.spec import FORMAT, estimator_seed
+from agents.experiment.store import TaskKind, TaskResult
+from agents.fastslam import for_log
+from agents.fastslam.plan import all_plan_codes, parse_plan, plan_code
+from agents.replay import replay
+
+__all__ = [
+    "SWEEP_TASKS",
+    "Cell",
+    "SweepSpec",
+    "canonical_plan",
+    "compute_sweep_task",
+    "failed_sweep_task",
+    "is_plan_code",
+    "noise_config",
+]
+
+#: Every field of :class:`SweepSpec`, the keys a sweep file may use.
+_KEYS = ("plans", "scenarios", "noise", "particles", "association", "runs", "first_seed")
+_NOISE_FIELDS = ("sigma_v", "sigma_g", "sigma_r", "sigma_b")
+
+
+def is_plan_code(plan: str) -> bool:
+    """True when ``plan`` is in the plan notation (:func:`agents.fastslam.plan.parse_plan`), not an agent name."""
+    try:
+        parse_plan(plan)
+    except ValueError:
+        return False
+    return True
+
+
+def canonical_plan(plan: str) -> str:
+    """A plan code in its compact form (``"C C U U"`` -> ``"CCUU"``); an agent name unchanged.
+
+    Raises
+    ------
+    ValueError
+        For a name that is neither a plan code nor an agent ``slam-compare`` can build.
+    """
+    if not isinstance(plan, str) or not plan.strip():
+        raise ValueError(f"a plan must be a plan code such as 'C C U U' or an agent name, got {plan!r}")
+    if is_plan_code(plan):
+        return plan_code(parse_plan(plan))
+    resolve_agent(plan)  # an AgentSpecError (a ValueError) that names the valid agents
+    return plan
+
+
+def noise_config(noise: str) -> slam_env.NoiseConfig:
+    """A noise entry of a sweep: a preset name, or ``"sigma_b=0.05,sigma_r=0.2"`` over the defaults.
+
+    Raises
+    ------
+    ValueError
+        For an unknown preset or field, or a value that is not a number >= 0.
+    """
+    if "=" not in noise:
+        return slam_env.NoiseConfig.preset(noise)
+    values: dict[str, float] = {}
+    for part in noise.split(","):
+        key, _, raw = part.partition("=")
+        key = key.strip()
+        if key not in _NOISE_FIELDS:
+            raise ValueError(f"noise {noise!r}: unknown field {key!r}; expected some of {list(_NOISE_FIELDS)}")
+        try:
+            values[key] = float(raw)
+        except ValueError:
+            raise ValueError(f"noise {noise!r}: {key} must be a number, got {raw!r}") from None
+    return slam_env.NoiseConfig(**values)
+
+
+def _canonical_noise(entry: Any) -> str:
+    if isinstance(entry, dict):  # a TOML inline table or a JSON object
+        entry = ",".join(f"{k}={entry[k]!r}" for k in sorted(entry))
+    if not isinstance(entry, str):
+        raise ValueError(f"a noise entry must be a preset name or 'sigma_b=0.05,...', got {entry!r}")
+    noise_config(entry)  # checked now
+    if "=" not in entry:
+        return entry
+    parts = sorted(p.strip().replace(" ", "") for p in entry.split(","))
+    return ",".join(parts)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One combination of the grid's axes (its seeds are the sweep's)."""
+
+    scenario: str
+    noise: str
+    particles: int
+    association: str
+
+    @property
+    def group(self) -> str:
+        """The cell's name in the run store (a folder name)."""
+        scenario = Path(self.scenario).stem if self.scenario.endswith(".json") else self.scenario
+        noise = self.noise.replace(",", "+")
+        return re.sub(r"[^A-Za-z0-9_.=+-]", "_", f"{scenario}_{noise}_n{self.particles}_{self.association}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """A grid of runs (module docstring).
+
+    Attributes
+    ----------
+    plans : tuple of str
+        Plan codes (kept in compact form) and agent names; ``"all"`` expands to every plan code.
+    scenarios : tuple of str
+        Built-in scenario names or JSON files.
+    noise : tuple of str
+        Noise presets, or explicit values ``"sigma_b=0.05,sigma_r=0.2"`` (the other fields at their
+        defaults, which are the ``low`` preset's).
+    particles : tuple of int
+    association : tuple of str
+        ``known``, ``ml`` or ``jcbb``.
+    runs : int
+        Seeds per cell: ``first_seed`` .. ``first_seed + runs - 1``.
+    first_seed : int
+    """
+
+    plans: tuple[str, ...] = ("all",)
+    scenarios: tuple[str, ...] = ("paper41",)
+    noise: tuple[str, ...] = ("low", "high")
+    particles: tuple[int, ...] = (100,)
+    association: tuple[str, ...] = ("known",)
+    runs: int = 30
+    first_seed: int = 0
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        for name in ("plans", "scenarios", "noise", "particles", "association"):
+            value = getattr(self, name)
+            if isinstance(value, (str, int)) or not hasattr(value, "__iter__"):
+                raise TypeError(f"{name} must be a list, got {value!r}")
+            put(name, tuple(value))
+            if not getattr(self, name):
+                raise ValueError(f"{name} needs at least one entry")
+        plans: list[str] = []
+        for plan in self.plans:
+            plans += all_plan_codes() if plan == "all" else [canonical_plan(plan)]
+        put("plans", tuple(dict.fromkeys(plans)))  # "all" and a code in it count once
+        put("noise", tuple(_canonical_noise(n) for n in self.noise))
+        for scenario in self.scenarios:
+            slam_env.load_scenario(scenario)
+        for n in self.particles:
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise ValueError(f"particles must be integers >= 1, got {n!r}")
+        for mode in self.association:
+            if mode not in ASSOCIATION_MODES:
+                raise ValueError(f"association must be some of {list(ASSOCIATION_MODES)}, got {mode!r}")
+        for name in ("runs", "first_seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < (1 if name == "runs" else 0):
+                raise ValueError(f"{name} must be an integer >= {1 if name == 'runs' else 0}, got {value!r}")
+        for name in ("scenarios", "noise", "particles", "association"):
+            if len(set(getattr(self, name))) != len(getattr(self, name)):
+                raise ValueError(f"{name} lists an entry twice: {list(getattr(self, name))}")
+        groups = [c.group for c in self.cells()]
+        if len(set(groups)) != len(groups):
+            raise ValueError("two scenarios share a file name; rename one (the store names cells by it)")
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any], source: str = "the sweep") -> SweepSpec:
+        """A spec from a parsed TOML or JSON document; an unknown key is a ``ValueError`` naming the valid ones."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: expected a table of {list(_KEYS)}, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_KEYS))
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s) {unknown}; valid keys are {list(_KEYS)}")
+        values: dict[str, Any] = {
+            k: (v if k in ("runs", "first_seed") or not isinstance(v, (str, int)) else [v]) for k, v in data.items()
+        }
+        return cls(**values)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SweepSpec:
+        """A spec from a ``.toml`` or ``.json`` file.
+
+        Raises
+        ------
+        ValueError
+            For a file that does not parse, or a key or value the spec refuses (the message names the file).
+        """
+        path = Path(path)
+        text = path.read_text()
+        try:
+            if path.suffix == ".toml":
+                import tomllib
+
+                data = tomllib.loads(text)
+            else:
+                data = json.loads(text)
+        except ValueError as err:
+            raise ValueError(f"{path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
+        return cls.from_mapping(data, str(path))
+
+    def replace(self, **changes: Any) -> SweepSpec:
+        """A copy with ``changes`` (the command's flags over a file's values)."""
+        return dataclasses.replace(self, **changes)
+
+    def cells(self) -> list[Cell]:
+        """Every combination of scenario, noise, particle count and association mode."""
+        axes = itertools.product(self.scenarios, self.noise, self.particles, self.association)
+        return [Cell(*combination) for combination in axes]
+
+    def cell(self, group: str) -> Cell:
+        """The cell a store group names."""
+        for cell in self.cells():
+            if cell.group == group:
+                return cell
+        raise KeyError(f"no cell of this sweep is named {group!r}")
+
+    @property
+    def seeds(self) -> list[int]:
+        """The simulator seeds of every cell."""
+        return list(range(self.first_seed, self.first_seed + self.runs))
+
+    def tasks(self) -> list[tuple[str, int]]:
+        """Every (cell, seed) task."""
+        return [(c.group, s) for c in self.cells() for s in self.seeds]
+
+    def identity(self) -> dict[str, Any]:
+        """What a finished task depends on: everything but the seeds (more seeds extend a sweep)."""
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            code_version = version("fastslam-gwi")
+        except PackageNotFoundError:
+            code_version = "unknown"
+        plugins = {name: resolve_agent(name).source_sha256 for name in self.plans if ":" in name}
+        return {
+            "format": FORMAT,
+            "kind": "sweep",
+            "code_version": code_version,
+            "plugin_sources": plugins,
+            "plans": list(self.plans),
+            "scenarios": list(self.scenarios),
+            "noise": list(self.noise),
+            "particles": list(self.particles),
+            "association": list(self.association),
+        }
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The spec as a sweep file's table (plans in compact codes)."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+
+
+def _build(plan: str, log: slam_env.EpisodeLog, cell: Cell, seed: int) -> Any:
+    if is_plan_code(plan):
+        return for_log(parse_plan(plan), log, n_particles=cell.particles, seed=seed, association=cell.association)
+    return resolve_agent(plan)(log, cell.particles, seed, cell.association)
+
+
+def compute_sweep_task(spec: SweepSpec, group: str, index: int) -> TaskResult:
+    """Simulate the cell's log for seed ``index`` and replay every plan of the sweep on it.
+
+    Every plan uses the same estimator seed (common random numbers). A plan that fails is recorded
+    with its error and the others go on. Only the scalar metrics are kept: a sweep is thousands of runs.
+    """
+    cell = spec.cell(group)
+    # the same log for every association mode (estimated association ignores the ids), so modes pair too
+    log = slam_env.simulate(cell.scenario, noise_config(cell.noise), seed=index)
+    seed = estimator_seed(index, 0)
+    records: list[dict[str, Any]] = []
+    logs: dict[str, str] = {}
+    for position, plan in enumerate(spec.plans):
+        record: dict[str, Any] = {"agent": plan, "status": "ok", "metrics": {}, "diagnostics": {}}
+        try:
+            result = replay(_build(plan, log, cell, seed), log)
+            metrics = result.metrics()
+            if not math.isfinite(metrics["position_error_mean"]):
+                raise FloatingPointError("the position error is not finite (the estimator diverged)")
+            record["metrics"] = metrics
+            record["diagnostics"] = {"resample_count": result.diagnostics.get("resample_count")}
+        except Exception as err:  # one plan failing must not stop the others
+            record["status"] = f"error: {type(err).__name__}: {err}"
+            logs[f"{group}_seed{index:05d}_plan{position}.log"] = (
+                f"plan {plan!r}, cell {group!r}, seed {index}\n\n{traceback.format_exc()}"
+            )
+        records.append(record)
+    return TaskResult(records, {"duration_s": np.array(log.times[-1] - log.start_time)}, logs)
+
+
+def failed_sweep_task(spec: SweepSpec, group: str, index: int, reason: str) -> TaskResult:
+    """A task whose worker failed as a whole: every plan's status is the reason."""
+    records = [{"agent": p, "status": f"error: {reason}", "metrics": {}, "diagnostics": {}} for p in spec.plans]
+    return TaskResult(records, {"duration_s": np.array(math.nan)})
+
+
+#: The tasks of a sweep, for the executors.
+SWEEP_TASKS = TaskKind(compute_sweep_task, failed_sweep_task)

@@ -1,0 +1,226 @@
+"""Sweeps: the plan notation, the sweep spec, local and Dask execution, resume, and the per-slot analysis."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from agents.experiment.executor import LocalProcesses
+from agents.experiment.runner import run_tasks
+from agents.experiment.store import TaskRecord, task_path
+from agents.experiment.sweep import SWEEP_TASKS, SweepSpec, noise_config
+from agents.experiment.sweep_report import slot_effects, verdict
+from agents.fastslam import PRESETS
+from agents.fastslam.plan import SLOTS, all_plan_codes, parse_plan, plan_code
+from agents.gwi import UnscentedTransform
+
+
+# ------------------------------------------------------------------ the plan notation
+def test_every_plan_code_round_trips():
+    codes = all_plan_codes()
+    assert len(codes) == 81 + 9 and len(set(codes)) == 90
+    for code in codes:
+        plan = parse_plan(code)
+        assert plan_code(plan) == code
+        assert plan_code(parse_plan(" ".join(code))) == code  # "C C U U" is the same plan
+        assert repr(parse_plan(plan_code(plan)).describe()) == repr(plan.describe())
+
+
+def test_presets_have_their_codes():
+    codes = {name: plan_code(factory()) for name, factory in PRESETS.items()}
+    assert codes == {"fastslam1": "--LL", "fastslam2": "LLLL", "ufastslam": "UUUU", "cfastslam": "CCCC",
+                     "hybrid": "CCUU"}  # fmt: skip
+    assert parse_plan("- - L L").samples_motion and not parse_plan("L L L L").samples_motion
+
+
+@pytest.mark.parametrize("code", ["CCU", "CCUUU", "XCUU", "-LUU", "CC-U", ""])
+def test_bad_plan_codes_are_refused(code):
+    with pytest.raises(ValueError, match="plan code"):
+        parse_plan(code)
+
+
+def test_a_rule_without_a_letter_has_no_code():
+    scaled = UnscentedTransform(0.002, 2.0, 0.0)
+    with pytest.raises(ValueError, match="has no letter"):
+        plan_code(PRESETS["ufastslam"](ut="kim2008"))
+    assert plan_code(PRESETS["ufastslam"](ut=UnscentedTransform())) == "UUUU"
+    assert scaled is not None
+
+
+# ------------------------------------------------------------------ the spec
+def test_all_expands_to_every_plan_once():
+    spec = SweepSpec(plans=("all", "C C U U", "hybrid"), runs=2, noise=("low",))
+    assert len(spec.plans) == 91 and spec.plans[-1] == "hybrid" and spec.plans.count("CCUU") == 1
+
+
+def test_toml_and_json_files_give_the_same_spec(tmp_path):
+    toml = tmp_path / "s.toml"
+    toml.write_text('plans = ["C C U U", "--LL"]\nnoise = ["low", {sigma_b = 0.05}]\nparticles = [10, 20]\nruns = 3\n')
+    js = tmp_path / "s.json"
+    js.write_text(json.dumps({"plans": ["CCUU", "- - L L"], "noise": ["low", "sigma_b=0.05"], "particles": [10, 20],
+                              "runs": 3}))  # fmt: skip
+    a, b = SweepSpec.load(toml), SweepSpec.load(js)
+    assert a == b and a.plans == ("CCUU", "--LL") and a.noise == ("low", "sigma_b=0.05")
+    assert noise_config("sigma_b=0.05").sigma_b == 0.05
+    assert len(a.tasks()) == 2 * 2 * 3
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"plan": ["CCUU"]}, "unknown key"),
+        ({"plans": ["CXUU"]}, "unknown agent"),
+        ({"particles": [0]}, "particles must be"),
+        ({"noise": ["sigma_q=1"]}, "unknown field"),
+        ({"association": ["guess"]}, "association must be"),
+        ({"runs": 0}, "runs must be"),
+    ],
+)
+def test_bad_specs_are_refused(data, message):
+    with pytest.raises(ValueError, match=message):
+        SweepSpec.from_mapping(data)
+
+
+def test_more_seeds_extend_the_same_sweep():
+    a, b = SweepSpec(plans=("CCUU",), runs=2), SweepSpec(plans=("CCUU",), runs=5)
+    assert a.identity() == b.identity()
+    assert SweepSpec(plans=("LLLL",)).identity() != a.identity()
+
+
+# ------------------------------------------------------------------ running
+def _small(tiny_scenario: str, **changes) -> SweepSpec:
+    base = {"plans": ("CCUU", "LLLL"), "scenarios": (tiny_scenario,), "noise": ("low",), "particles": (8, 16),
+            "runs": 2}  # fmt: skip
+    return SweepSpec(**{**base, **changes})
+
+
+def _metrics(records: list[TaskRecord]) -> dict:
+    return {(r.group, r.index, e["agent"]): e["metrics"]["position_error_mean"] for r in records for e in r.agents}
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory, tiny_scenario):
+    spec = _small(tiny_scenario)
+    out = tmp_path_factory.mktemp("sweep_local")
+    records = run_tasks(SWEEP_TASKS, spec, out, LocalProcesses(2), progress=False)
+    return spec, out, records
+
+
+def test_local_sweep_stores_one_task_per_cell_and_seed(local_run):
+    spec, out, records = local_run
+    assert len(records) == len(spec.tasks()) == 4
+    assert all(e["status"] == "ok" for r in records for e in r.agents)
+    assert all(task_path(out, g, i).exists() for g, i in spec.tasks())
+
+
+def test_resume_recomputes_nothing_finished_and_growing_computes_only_the_new_seed(local_run, tiny_scenario):
+    spec, out, records = local_run
+    before = {p: p.read_bytes() for p in out.glob("runs/*/*.npz")}
+    finished: list = []
+    again = run_tasks(SWEEP_TASKS, spec, out, LocalProcesses(2), progress=False, on_finished=finished.append)
+    assert finished == [] and _metrics(again) == _metrics(records)
+    grown = _small(tiny_scenario, runs=3)
+    run_tasks(SWEEP_TASKS, grown, out, LocalProcesses(2), progress=False, on_finished=finished.append)
+    assert sorted(p.name for p in finished) == ["seed_00002.npz", "seed_00002.npz"]  # one new seed per cell
+    assert all(p.read_bytes() == data for p, data in before.items())
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_local_results(local_run):
+    pytest.importorskip("dask.distributed")
+    from agents.experiment.executor import DaskExecutor
+
+    spec, _, records = local_run
+    out = local_run[1].parent / "sweep_dask"
+    dask_records = run_tasks(SWEEP_TASKS, spec, out, DaskExecutor(n_workers=2), progress=False)
+    assert _metrics(dask_records) == _metrics(records)  # bit for bit: same logs, same seeds
+
+
+@pytest.mark.slow
+def test_a_killed_dask_worker_loses_no_finished_task(tiny_scenario, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    from agents.experiment.executor import DaskExecutor
+
+    spec = _small(tiny_scenario, runs=4, particles=(30,))
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    finished: dict = {}
+    killed: list[int] = []
+
+    def kill_a_worker_after_the_first(path):
+        finished[path] = path.read_bytes()
+        if len(finished) == 1:  # three tasks are still to come, one of them on each worker
+            pid = next(iter(cluster.workers.values())).process.process.pid
+            os.kill(pid, signal.SIGKILL)  # the nanny starts a new worker
+            killed.append(pid)
+
+    try:
+        records = run_tasks(SWEEP_TASKS, spec, tmp_path, DaskExecutor(cluster.scheduler_address), progress=False,
+                            on_finished=kill_a_worker_after_the_first)  # fmt: skip
+        alive = [nanny.process.process.pid for nanny in cluster.workers.values() if nanny.process is not None]
+    finally:
+        cluster.close()
+    assert killed and killed[0] not in alive  # a worker really died mid-sweep
+    assert len(records) == len(spec.tasks()) and all(e["status"] == "ok" for r in records for e in r.agents)
+    assert all(path.read_bytes() == data for path, data in finished.items())  # nothing finished was redone
+
+
+# ------------------------------------------------------------------ the analysis
+def _synthetic(spec: SweepSpec, effect_of) -> list[TaskRecord]:
+    """Records whose path error is 1 m + effect_of(plan) + small seed noise (no simulation)."""
+    rng = np.random.default_rng(0)
+    records = []
+    for group, seed in spec.tasks():
+        agents = [
+            {"agent": p, "status": "ok", "diagnostics": {},
+             "metrics": {"position_error_mean": 1.0 + effect_of(p) + 0.01 * rng.standard_normal(),
+                         "landmark_error_mean": 0.5}}
+            for p in spec.plans
+        ]  # fmt: skip
+        records.append(TaskRecord(group, seed, agents, {}))
+    return records
+
+
+def test_slot_effects_find_the_one_slot_that_matters():
+    spec = SweepSpec(plans=("all",), noise=("low",), runs=12)
+    landmark_update = SLOTS.index("landmark_update")
+    records = _synthetic(spec, lambda p: 0.3 if p[landmark_update] == "U" else 0.0)
+    rows = {(r["slot"], r["switch"]): r for r in slot_effects(spec, records)}
+    assert rows[("landmark_update", "L->U")]["diff_mean"] == pytest.approx(0.3, abs=0.01)
+    assert rows[("landmark_update", "U->C")]["diff_mean"] == pytest.approx(-0.3, abs=0.01)
+    assert rows[("landmark_update", "L->U")]["resolved"] and not rows[("landmark_update", "L->C")]["resolved"]
+    assert not any(r["resolved"] for (slot, _), r in rows.items() if slot != "landmark_update")
+    assert rows[("landmark_update", "L->U")]["pairs"] == 27 + 3  # 81 proposal plans / 3, and the 9 FastSLAM 1.0 / 3
+    assert rows[("proposal_update", "L->U")]["pairs"] == 27  # FastSLAM 1.0 has no proposal to switch
+    assert rows[("landmark_update", "L->U")]["runs"] == 2 * 30 * 12
+    (line,) = verdict(spec, slot_effects(spec, records))
+    assert "the rule matters in landmark_update" in line and "proposal_prediction (largest effect" in line
+
+
+@pytest.mark.slow
+def test_slam_sweep_command_from_a_file_with_flags_over_it(tmp_path, tiny_scenario):
+    from agents.experiment.sweep_cli import main
+
+    spec_file = tmp_path / "sweep.toml"
+    spec_file.write_text(f'plans = ["C C U U", "C C L U", "- - L L"]\nscenarios = ["{tiny_scenario}"]\n'
+                         'noise = ["low"]\nparticles = [8]\nruns = 5\n')  # fmt: skip
+    out = tmp_path / "out"
+    assert main([str(spec_file), "--runs", "2", "--out", str(out), "--no-progress", "--jobs", "2"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["spec"]["runs"] == 2 and summary["runs"] == 2 * 3
+    report = (out / "report.md").read_text()
+    assert "## Which slots' rules matter" in report and "CCUU (hybrid)" in report
+    assert (out / f"slot_effects_{SweepSpec.load(spec_file).cells()[0].group}.png").exists()
+
+
+def test_slam_sweep_bad_options_exit_2(tmp_path, capsys):
+    from agents.experiment.sweep_cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('plans = ["CCUU"]\nseeds = 3\n')
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(bad), "--out", str(tmp_path / "o")])
+    assert exit_info.value.code == 2 and "unknown key(s) ['seeds']" in capsys.readouterr().err
