@@ -25,6 +25,15 @@ __all__ = ["MAX_EPISODE_STEPS", "LandmarkSLAMEnv"]
 MAX_EPISODE_STEPS = 10_000_000
 
 
+def _with_defaults(kind: Any, given: Any, defaults: Mapping[str, Any] | None, argument: str) -> Any:
+    """``given`` (an instance, a mapping of fields or None) over the scenario's ``defaults`` (a mapping)."""
+    if not defaults or isinstance(given, kind):
+        return kind.coerce(given, argument)
+    if given is not None and not isinstance(given, Mapping):
+        kind.coerce(given, argument)  # the usual TypeError
+    return kind.coerce({**defaults, **dict(given or {})}, argument)
+
+
 class LandmarkSLAMEnv(gym.Env):
     """Landmark SLAM with a car-like robot, noisy odometry and a range-bearing sensor.
 
@@ -102,14 +111,16 @@ class LandmarkSLAMEnv(gym.Env):
     env = gym.make("slam_env/LandmarkSLAM-v0", scenario="paper41", noise="low")
     ```
 
-    - ``scenario``: a built-in name (``"paper41"``, ``"walls"``), a JSON file
-      path, or a :class:`slam_env.Scenario`.
+    - ``scenario``: a built-in name (``"paper41"``, ``"walls"``, and Kim et al.'s
+      2008 simulations ``"kim-preliminary"``, ``"kim-noise"``, ``"kim-consistency"``),
+      a JSON file path, or a :class:`slam_env.Scenario`.
     - ``noise``: ``"low"``, ``"high"``, ``"bailey"``, a :class:`NoiseConfig` or
       a mapping of its fields.
     - ``loops``: laps of the waypoint route (default 1).
     - ``vehicle``, ``sensor``: :class:`VehicleConfig`, :class:`SensorConfig` or
-      mappings of their fields.
-    - ``dt``: control period [s] (0.025).
+      mappings of their fields; a mapping overrides the scenario's own settings
+      (its ``env`` table, :class:`slam_env.Scenario`) field by field.
+    - ``dt``: control period [s] (the scenario's, else 0.025).
     - ``max_episode_steps``: step budget before truncation (None: automatic, three times the
       route's nominal steps plus 1,000); at most ``MAX_EPISODE_STEPS`` (10^7), and a route whose
       automatic budget exceeds it is refused with a ``ValueError`` before anything runs.
@@ -138,17 +149,18 @@ class LandmarkSLAMEnv(gym.Env):
         loops: int = 1,
         vehicle: VehicleConfig | Mapping[str, Any] | None = None,
         sensor: SensorConfig | Mapping[str, Any] | None = None,
-        dt: float = 0.025,
+        dt: float | None = None,
         max_episode_steps: int | None = None,
         hide_ids: bool = False,
         render_mode: str | None = None,
         render_size: int = 600,
     ) -> None:
         self.scenario = load_scenario(scenario)
+        defaults = self.scenario.env  # what the scenario is meant for; the arguments win field by field
         self.config = EnvConfig(
-            dt=dt,
-            vehicle=VehicleConfig.coerce(vehicle, "vehicle"),
-            sensor=SensorConfig.coerce(sensor, "sensor"),
+            dt=dt if dt is not None else float(defaults.get("dt", 0.025)),
+            vehicle=_with_defaults(VehicleConfig, vehicle, defaults.get("vehicle"), "vehicle"),
+            sensor=_with_defaults(SensorConfig, sensor, defaults.get("sensor"), "sensor"),
             noise=resolve_noise(noise),
         )
         if not isinstance(hide_ids, (bool, np.bool_)):
@@ -161,7 +173,7 @@ class LandmarkSLAMEnv(gym.Env):
         self.render_mode = render_mode
         self.render_size = int(render_size)
         if max_episode_steps is None:
-            nominal = self.scenario.route_length(self.loops) / max(self.config.vehicle.speed * dt, 1e-9)
+            nominal = self.scenario.route_length(self.loops) / max(self.config.vehicle.speed * self.config.dt, 1e-9)
             if not math.isfinite(nominal):
                 raise ValueError(
                     f"the route's length ({self.scenario.route_length(self.loops)!r} m) is not finite: "
@@ -171,7 +183,8 @@ class LandmarkSLAMEnv(gym.Env):
             if max_episode_steps > MAX_EPISODE_STEPS:
                 raise ValueError(
                     f"the route ({self.scenario.route_length(self.loops):.6g} m over {self.loops} loop(s)) at "
-                    f"{self.config.vehicle.speed!r} m/s with dt {dt!r} s needs {max_episode_steps:.3g} steps, over the "
+                    f"{self.config.vehicle.speed!r} m/s with dt {self.config.dt!r} s needs {max_episode_steps:.3g} "
+                    "steps, over the "
                     f"limit of {MAX_EPISODE_STEPS:,}: check vehicle speed, dt and the waypoints"
                 )
         if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)):

@@ -1,4 +1,4 @@
-"""Scenarios: landmarks, a waypoint route, a start pose and optional walls."""
+"""Scenarios: landmarks, a waypoint route, a start pose, optional walls, and the vehicle and sensor they suit."""
 
 from __future__ import annotations
 
@@ -11,9 +11,11 @@ import numpy as np
 
 __all__ = ["BUILTIN_SCENARIOS", "Scenario", "load_scenario"]
 
-BUILTIN_SCENARIOS: tuple[str, ...] = ("paper41", "walls")
+BUILTIN_SCENARIOS: tuple[str, ...] = ("paper41", "walls", "kim-preliminary", "kim-noise", "kim-consistency")
 _REQUIRED_KEYS = ("start_pose", "waypoints", "landmarks")
-_OPTIONAL_KEYS = ("name", "description", "walls")
+_OPTIONAL_KEYS = ("name", "description", "walls", "env")
+#: The keys of a scenario's ``env`` table: the env's own arguments that the scenario sets by default.
+ENV_KEYS = ("vehicle", "sensor", "dt")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -33,6 +35,11 @@ class Scenario:
         Static wall segments [m], each ((x0, y0), (x1, y1)); they stop the car
         and block the sensor's line of sight.
     description : str
+    env : dict
+        The env arguments this scenario is meant for (``vehicle``, ``sensor``: tables of
+        :class:`slam_env.VehicleConfig` and :class:`slam_env.SensorConfig` fields; ``dt`` [s]).
+        They are the defaults of :class:`slam_env.LandmarkSLAMEnv` on this scenario; arguments
+        given to the env win, field by field.
     """
 
     name: str
@@ -41,8 +48,12 @@ class Scenario:
     start_pose: np.ndarray
     walls: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2, 2)))
     description: str = ""
+    env: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.env, dict) or set(self.env) - set(ENV_KEYS):
+            unknown = sorted(set(self.env) - set(ENV_KEYS)) if isinstance(self.env, dict) else self.env
+            raise ValueError(f"scenario {self.name!r}: env takes the keys {list(ENV_KEYS)}, got {unknown!r}")
         def as_array(key: str, shape_tail: tuple[int, ...], min_rows: int) -> None:
             try:
                 arr = np.array(getattr(self, key), dtype=np.float64)
@@ -87,6 +98,7 @@ class Scenario:
             "waypoints": self.waypoints.tolist(),
             "landmarks": self.landmarks.tolist(),
             "walls": self.walls.tolist(),
+            "env": dict(self.env),
         }
 
     @classmethod
@@ -108,6 +120,7 @@ class Scenario:
                 start_pose=data["start_pose"],
                 walls=data.get("walls", np.zeros((0, 2, 2))),
                 description=str(data.get("description", "")),
+                env=data.get("env", {}),
             )
         except ValueError as err:
             raise ValueError(f"{source}: {err}") from None

@@ -77,11 +77,15 @@ def observe_landmarks(
 
     Parameters are those of :func:`visible_landmarks`, plus ``measurement_std``
     (sigma_r [m], sigma_b [rad]) and the generator that draws the noise. The
-    noisy bearing is wrapped into [-pi, pi).
+    noisy bearing is wrapped into [-pi, pi). A detection whose noisy range
+    falls below zero (a landmark closer than a few sigma_r) is lost: a range
+    sensor returns no negative range, and the estimators refuse one.
     """
     ids, ranges, bearings = visible_landmarks(pose, landmarks, config, space)
     noise = rng.standard_normal((ids.size, 2)) * np.asarray(measurement_std)
-    return ids, ranges + noise[:, RANGE], wrap_angle(bearings + noise[:, BEARING])
+    noisy = ranges + noise[:, RANGE]
+    kept = noisy >= 0.0
+    return ids[kept], noisy[kept], wrap_angle(bearings[kept] + noise[kept, BEARING])
 
 
 def corrupt_scan(

@@ -1,6 +1,7 @@
 """The agents an experiment names: built-in presets, baselines and plug-ins, all built one way.
 
-``--agents`` entries are preset names (``hybrid``, ...), the baselines ``deadreckoning``,
+``--agents`` entries are preset names (``hybrid``, ...), plan codes (``CCUU``: a rule letter per
+slot, :func:`agents.fastslam.plan.parse_plan`), the baselines ``deadreckoning``,
 ``gtsam-isam2`` and ``gtsam-batch`` (the smoothing reference, :mod:`agents.reference`), or
 a plug-in ``module:Name`` (a module importable from the current folder) or
 ``path.py:Name``. A plug-in's module is imported once per process, not once
@@ -30,6 +31,7 @@ import slam_env
 from agents.baselines import DeadReckoning
 from agents.estimator import Estimator, missing_members
 from agents.fastslam import PRESETS, for_log, settings_for
+from agents.fastslam.plan import parse_plan
 from agents.models import motion_model_for
 
 __all__ = ["BASELINES", "AgentFactory", "AgentSpecError", "probe_log", "resolve_agent"]
@@ -61,7 +63,7 @@ class AgentFactory:
     """Builds the estimator an ``--agents`` entry names, for one log (see :func:`resolve_agent`)."""
 
     spec: str
-    kind: str  # "preset", "baseline" or "plugin"
+    kind: str  # "preset", "plan" (a plan code), "baseline" or "plugin"
     target: Callable[..., Any] | None = None
     accepted: frozenset[str] = frozenset()
     source_sha256: str | None = None
@@ -75,9 +77,10 @@ class AgentFactory:
         options: Mapping[str, Any] | None = None,
     ) -> Estimator:
         """The estimator for one run on ``log``; ``options`` are settings overrides for presets."""
-        if self.kind == "preset":
+        if self.kind in ("preset", "plan"):
+            preset = parse_plan(self.spec) if self.kind == "plan" else self.spec
             return for_log(
-                self.spec, log, n_particles=n_particles, seed=seed, association=association, **dict(options or {})
+                preset, log, n_particles=n_particles, seed=seed, association=association, **dict(options or {})
             )
         if self.kind == "baseline":
             return BASELINES[self.spec](log)
@@ -94,6 +97,14 @@ class AgentFactory:
             offered["settings"] = settings_for(log, n_particles=n_particles, association=association)
         assert self.target is not None
         return self.target(**{k: v for k, v in offered.items() if k in self.accepted})
+
+
+def _is_plan_code(spec: str) -> bool:
+    try:
+        parse_plan(spec)
+    except ValueError:
+        return False
+    return True
 
 
 def _load_module(source: str) -> Any:
@@ -137,9 +148,12 @@ def resolve_agent(spec: str) -> AgentFactory:
         return AgentFactory(spec, "preset")
     if spec in BASELINES:
         return AgentFactory(spec, "baseline")
+    if ":" not in spec and _is_plan_code(spec):
+        return AgentFactory(spec, "plan")
     if ":" not in spec:
         raise AgentSpecError(
-            f"unknown agent {spec!r}: use a built-in name {sorted(PRESETS)}, a baseline {sorted(BASELINES)} "
+            f"unknown agent {spec!r}: use a built-in name {sorted(PRESETS)}, a baseline {sorted(BASELINES)}, "
+            "a plan code such as 'CCUU' (a rule letter L, U or C per slot, '--' for motion sampling) "
             "or module:Class / path.py:Class"
         )
     source, _, attr = spec.rpartition(":")

@@ -22,6 +22,7 @@ flags of ``slam-sweep``)::
     association = ["known"]
     runs = 30
     first_seed = 0
+    options = {resample_threshold = 0.5}   # settings of every built-in agent (as --option)
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from agents.estimator import ASSOCIATION_MODES
 from agents.experiment.plugins import resolve_agent
 from agents.experiment.spec import FORMAT, estimator_seed
 from agents.experiment.store import TaskKind, TaskResult
-from agents.fastslam import for_log
+from agents.fastslam import FastSLAMSettings
 from agents.fastslam.plan import all_plan_codes, parse_plan, plan_code
 from agents.replay import replay
 
@@ -58,7 +59,7 @@ __all__ = [
 ]
 
 #: Every field of :class:`SweepSpec`, the keys a sweep file may use.
-_KEYS = ("plans", "scenarios", "noise", "particles", "association", "runs", "first_seed")
+_KEYS = ("plans", "scenarios", "noise", "particles", "association", "runs", "first_seed", "options")
 _NOISE_FIELDS = ("sigma_v", "sigma_g", "sigma_r", "sigma_b")
 
 
@@ -158,6 +159,9 @@ class SweepSpec:
     runs : int
         Seeds per cell: ``first_seed`` .. ``first_seed + runs - 1``.
     first_seed : int
+    options : tuple of (name, value)
+        Settings overrides for every built-in agent (fields of :class:`agents.FastSLAMSettings`, as
+        ``slam-compare --option``); a TOML table or JSON object in a file.
     """
 
     plans: tuple[str, ...] = ("all",)
@@ -167,6 +171,7 @@ class SweepSpec:
     association: tuple[str, ...] = ("known",)
     runs: int = 30
     first_seed: int = 0
+    options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -199,6 +204,12 @@ class SweepSpec:
         for name in ("scenarios", "noise", "particles", "association"):
             if len(set(getattr(self, name))) != len(getattr(self, name)):
                 raise ValueError(f"{name} lists an entry twice: {list(getattr(self, name))}")
+        options = dict(self.options) if not isinstance(self.options, dict) else self.options
+        unknown = sorted(set(options) - set(FastSLAMSettings.field_names()) - {"ut"})
+        if unknown:
+            valid = sorted(FastSLAMSettings.field_names())
+            raise ValueError(f"options: unknown setting(s) {unknown}; valid are {valid}")
+        put("options", tuple(sorted(options.items())))
         groups = [c.group for c in self.cells()]
         if len(set(groups)) != len(groups):
             raise ValueError("two scenarios share a file name; rename one (the store names cells by it)")
@@ -212,7 +223,8 @@ class SweepSpec:
         if unknown:
             raise ValueError(f"{source}: unknown key(s) {unknown}; valid keys are {list(_KEYS)}")
         values: dict[str, Any] = {
-            k: (v if k in ("runs", "first_seed") or not isinstance(v, (str, int)) else [v]) for k, v in data.items()
+            k: (v if k in ("runs", "first_seed", "options") or not isinstance(v, (str, int)) else [v])
+            for k, v in data.items()
         }
         return cls(**values)
 
@@ -282,17 +294,19 @@ class SweepSpec:
             "noise": list(self.noise),
             "particles": list(self.particles),
             "association": list(self.association),
+            # only when given: a sweep without options keeps the identity it had before they existed
+            **({"options": [[k, v] for k, v in self.options]} if self.options else {}),
         }
 
     def to_mapping(self) -> dict[str, Any]:
         """The spec as a sweep file's table (plans in compact codes)."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        table = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        table["options"] = dict(self.options)
+        return table
 
 
-def _build(plan: str, log: slam_env.EpisodeLog, cell: Cell, seed: int) -> Any:
-    if is_plan_code(plan):
-        return for_log(parse_plan(plan), log, n_particles=cell.particles, seed=seed, association=cell.association)
-    return resolve_agent(plan)(log, cell.particles, seed, cell.association)
+def _build(plan: str, log: slam_env.EpisodeLog, cell: Cell, seed: int, spec_options: tuple) -> Any:
+    return resolve_agent(plan)(log, cell.particles, seed, cell.association, dict(spec_options))
 
 
 def compute_sweep_task(spec: SweepSpec, group: str, index: int) -> TaskResult:
@@ -310,7 +324,7 @@ def compute_sweep_task(spec: SweepSpec, group: str, index: int) -> TaskResult:
     for position, plan in enumerate(spec.plans):
         record: dict[str, Any] = {"agent": plan, "status": "ok", "metrics": {}, "diagnostics": {}}
         try:
-            result = replay(_build(plan, log, cell, seed), log)
+            result = replay(_build(plan, log, cell, seed, spec.options), log)
             metrics = result.metrics()
             if not math.isfinite(metrics["position_error_mean"]):
                 raise FloatingPointError("the position error is not finite (the estimator diverged)")

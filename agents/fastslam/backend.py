@@ -57,14 +57,24 @@ def _motion_code(model: Any) -> tuple[int, np.ndarray] | None:
 
 def _rule_arrays(rule: Any, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool] | None:
     """(unit points (p, n), mean weights, covariance weights, symmetric, linear) of a rule in ``n`` dimensions
-    (computed once, when the filter is built); None for a rule the kernels do not know."""
+    (computed once, when the filter is built); None for a rule the kernels do not know, or whose weights'
+    absolute sum exceeds :data:`MAX_COMPILED_STABILITY`."""
     if isinstance(rule, Linearization):
         return np.zeros((0, n)), np.zeros(0), np.zeros(0), True, True
     if isinstance(rule, PointRule):
+        if rule.stability_factor(n) > MAX_COMPILED_STABILITY:
+            return None
         wm, wc = rule.weights(n)
         unit = np.ascontiguousarray(rule.unit_points(n), dtype=np.float64)
         return unit, np.asarray(wm, dtype=np.float64), np.asarray(wc, dtype=np.float64), bool(rule.symmetric), False
     return None
+
+
+#: A point rule whose weights sum in absolute value to more than this runs the numpy code in both backends.
+#: Such weights (the scaled UT with a small alpha: about 2 x 10^4 at alpha = 0.01) amplify the rounding
+#: difference of another summation order by as much, and the backends would drift apart by 1e-8 m
+#: over a loop instead of staying within the lockstep tolerance of 1e-9 m.
+MAX_COMPILED_STABILITY = 10.0
 
 
 class CompiledSteps:

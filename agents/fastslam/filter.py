@@ -30,7 +30,8 @@ import numpy as np
 from agents.estimator import SLAMEstimate, check_observation
 from agents.fastslam.association import LATE, NEW, UPDATE, Association, Decision, association_type
 from agents.fastslam.backend import compiled_steps
-from agents.fastslam.landmarks import initialise_landmarks, innovation_nis, update_landmarks
+from agents.fastslam.kim import AugmentedUnscentedProposal
+from agents.fastslam.landmarks import initialise_landmarks, scan_nis, update_landmarks
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
 from agents.fastslam.proposal import GWIProposal, MotionSampling
@@ -74,9 +75,20 @@ class FastSLAM:
         self.transforms = SlotTransforms(plan)
         #: the compiled kernels (None: the numpy reference), :mod:`agents.fastslam.backend`
         self.compiled = compiled_steps(settings.backend, plan, self.motion_model, self.measurement_model)
+        if settings.exact_weight and plan.augmented:
+            raise ValueError("exact_weight is FastSLAM 2.0's weight; an augmented plan has Kim et al.'s own")
+        self.pose_step: MotionSampling | GWIProposal | AugmentedUnscentedProposal
         if plan.samples_motion:
-            self.pose_step: MotionSampling | GWIProposal = MotionSampling(
-                self.motion_model, self.control_noise_cov, self.dt, self.compiled
+            self.pose_step = MotionSampling(self.motion_model, self.control_noise_cov, self.dt, self.compiled)
+        elif plan.augmented:
+            self.pose_step = AugmentedUnscentedProposal(
+                plan.proposal_prediction,  # type: ignore[arg-type]  # a PointRule: Plan checks it
+                self.transforms,
+                self.motion_model,
+                self.measurement_model,
+                self.control_noise_cov,
+                self.measurement_noise_cov,
+                self.dt,
             )
         else:
             self.pose_step = GWIProposal(
@@ -201,7 +213,8 @@ class FastSLAM:
         return np.asarray(self._path)
 
     def diagnostics(self) -> dict[str, Any]:
-        """Resampling count, N_eff and NIS at each scan (:meth:`_scan_nis`), covariance repairs per slot."""
+        """Resampling count, N_eff and NIS at each scan (:func:`~agents.fastslam.landmarks.scan_nis`), covariance
+        repairs per slot."""
         return {
             "resample_count": self.resample_count,
             **self.association.diagnostics(),
@@ -228,7 +241,11 @@ class FastSLAM:
                 log_w[decision.weight_rows] += decision.weight_terms
             decisions.append((k, decision))
         if self.settings.record_nis:
-            self.nis_history.append(self._scan_nis(ps, decisions, predicted, z))
+            weights = self._weights if self._weights is not None else ps.weights()
+            found = [(d.rows[UPDATE], d.slots[d.rows[UPDATE]], z[k]) for k, d in decisions if d.rows[UPDATE].size]
+            self.nis_history.append(
+                scan_nis(ps, found, predicted, weights, self.measurement_model, self.measurement_noise_cov)
+            )
         # the landmarks every particle re-observed, for the exact weight
         reobserved = [(int(d.slots[0]), z[k]) for k, d in decisions if d.rows[UPDATE].size == ps.n]
         log_w = self.pose_step.draw(ps, self.rng, predicted, reobserved, log_w)
@@ -259,28 +276,6 @@ class FastSLAM:
         ess, resampled = maybe_resample(ps, self.rng, self.settings.resample_threshold, self.settings.resampler)
         self.ess_history.append(ess)
         self.resample_count += int(resampled)
-
-    def _scan_nis(
-        self, ps: ParticleSet, decisions: list[tuple[int, Decision]], predicted: tuple[np.ndarray, np.ndarray],
-        z: np.ndarray,
-    ) -> float:  # fmt: skip
-        """The scan's NIS: per re-observed measurement, the weighted mean over the particles that re-observed it
-        of :func:`innovation_nis` (the pre-scan weights and predicted poses); then the mean over the scan's
-        re-observed measurements (2 for a consistent filter). NaN for a scan that re-observes nothing.
-        One batched call over every (measurement, particle) pair of the scan."""
-        found = [(k, d.rows[UPDATE], d.slots[d.rows[UPDATE]]) for k, d in decisions if d.rows[UPDATE].size]
-        if not found:
-            return math.nan
-        rows = np.concatenate([r for _, r, _ in found])
-        slots = np.concatenate([s for _, _, s in found])
-        measured = np.repeat(z[[k for k, _, _ in found]], [len(r) for _, r, _ in found], axis=0)
-        nis = innovation_nis(
-            self.measurement_model, self.measurement_noise_cov, predicted[0][rows], predicted[1][rows],
-            ps.landmark_means[rows, slots], ps.landmark_covs[rows, slots], measured,
-        )  # fmt: skip
-        weights = (self._weights if self._weights is not None else ps.weights())[rows]
-        starts = np.cumsum([0] + [len(r) for _, r, _ in found[:-1]])
-        return float(np.mean(np.add.reduceat(weights * nis, starts) / np.add.reduceat(weights, starts)))
 
     def _pose_mean(self, ps: ParticleSet) -> np.ndarray:
         # the weights change only in a scan (or at reset): normalise them once per scan, not per step

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from agents.fastslam.backend import CompiledSteps
@@ -12,7 +14,7 @@ from agents.gwi.angles import wrap_angle
 from agents.gwi.gaussian import kalman_update
 from agents.models import RangeBearingModel
 
-__all__ = ["initialise_landmarks", "innovation_nis", "update_landmarks"]
+__all__ = ["initialise_landmarks", "innovation_nis", "scan_nis", "update_landmarks"]
 
 
 def _broadcast_like(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -44,6 +46,35 @@ def innovation_nis(
     s = hs @ pose_covs @ np.swapaxes(hs, -1, -2) + hm @ sigma @ np.swapaxes(hm, -1, -2) + measurement_noise_cov
     solved = np.linalg.solve(s, innovation[..., None])[..., 0]
     return np.sum(innovation * solved, axis=-1)
+
+
+def scan_nis(
+    ps: ParticleSet,
+    found: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    predicted: tuple[np.ndarray, np.ndarray],
+    weights: np.ndarray,
+    model: RangeBearingModel,
+    measurement_noise_cov: np.ndarray,
+) -> float:
+    """A scan's NIS: per re-observed measurement, the weighted mean over the particles that re-observed it of
+    :func:`innovation_nis` (the pre-scan ``weights`` and ``predicted`` poses); then the mean over the scan's
+    re-observed measurements (2 for a consistent filter). NaN for a scan that re-observes nothing.
+
+    ``found`` lists (particle rows, their landmark slots, z) per re-observed measurement; one batched call
+    covers every (measurement, particle) pair of the scan.
+    """
+    if not found:
+        return math.nan
+    rows = np.concatenate([r for r, _, _ in found])
+    slots = np.concatenate([s for _, s, _ in found])
+    measured = np.repeat(np.array([z for _, _, z in found]), [len(r) for r, _, _ in found], axis=0)
+    nis = innovation_nis(
+        model, measurement_noise_cov, predicted[0][rows], predicted[1][rows],
+        ps.landmark_means[rows, slots], ps.landmark_covs[rows, slots], measured,
+    )  # fmt: skip
+    w = weights[rows]
+    starts = np.cumsum([0] + [len(r) for r, _, _ in found[:-1]])
+    return float(np.mean(np.add.reduceat(w * nis, starts) / np.add.reduceat(w, starts)))
 
 
 def update_landmarks(

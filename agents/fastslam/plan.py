@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.gwi import CubatureRule, GWIRule, Linearization, Moments, SqrtReport, UnscentedTransform
+from agents.gwi import CubatureRule, GWIRule, Linearization, Moments, PointRule, SqrtReport, UnscentedTransform
 
 __all__ = ["PLAN_LETTERS", "SLOTS", "Plan", "SlotTransforms", "all_plan_codes", "parse_plan", "plan_code"]
 
@@ -34,17 +34,26 @@ class Plan:
     """One GWI rule per slot of the unified FastSLAM step.
 
     ``proposal_prediction`` and ``proposal_update`` are both None for FastSLAM
-    1.0 (sampling from the motion model), or both rules.
+    1.0 (sampling from the motion model), or both rules. ``augmented=True``
+    runs the pose steps as Kim et al. (2008) published UFastSLAM
+    (:mod:`agents.fastslam.kim`): one point set of the (same) proposal rule
+    over [pose; control noise; measurement noise], and their weight.
     """
 
     proposal_prediction: GWIRule | None
     proposal_update: GWIRule | None
     landmark_update: GWIRule
     landmark_init: GWIRule
+    augmented: bool = False
 
     def __post_init__(self) -> None:
         if (self.proposal_prediction is None) != (self.proposal_update is None):
             raise ValueError("Plan: proposal_prediction and proposal_update must both be rules or both None")
+        one_point_rule = isinstance(self.proposal_prediction, PointRule) and repr(self.proposal_prediction) == repr(
+            self.proposal_update
+        )
+        if self.augmented and not one_point_rule:
+            raise ValueError("Plan: augmented=True needs one point rule (such as the UT) in both proposal slots")
         for slot in SLOTS:
             rule = getattr(self, slot)
             if rule is None and slot.startswith("landmark"):
@@ -58,10 +67,14 @@ class Plan:
         return self.proposal_prediction is None
 
     def describe(self) -> dict[str, str]:
-        """Slot -> rule name."""
-        return {
+        """Slot -> rule name (the proposal slots of an augmented plan say so)."""
+        names = {
             slot: ("motion sampling" if getattr(self, slot) is None else getattr(self, slot).name) for slot in SLOTS
         }
+        if self.augmented:
+            for slot in SLOTS[:2]:
+                names[slot] += " (augmented over pose, control and measurement noise)"
+        return names
 
 
 def parse_plan(code: str) -> Plan:
@@ -99,6 +112,8 @@ def plan_code(plan: Plan) -> str:
         When a slot holds a rule the notation has no letter for (a scaled unscented transform, a
         user's own rule).
     """
+    if plan.augmented:
+        raise ValueError("an augmented plan (Kim et al.'s UFastSLAM) has no code in the plan notation")
     letters = []
     for slot in SLOTS:
         rule = getattr(plan, slot)

@@ -57,6 +57,34 @@ def ufastslam_plan(ut: str | UnscentedTransform = "julier", **_: Any) -> Plan:
     raise ValueError(f"ut must be 'julier', 'kim2008' or an UnscentedTransform, got {ut!r}")
 
 
+def ufastslam_kim_plan(**_: Any) -> Plan:
+    """UFastSLAM exactly as Kim, Sakthivel and Chung published it (IEEE T-RO 24(4), 2008).
+
+    The pose steps draw one augmented point set of the scaled UT (alpha = 0.002, beta = 2,
+    kappa = 0; Eqs. 2-7) over [pose; control noise; measurement noise] (7-D, 15 points), update it
+    with the landmark mean held fixed and R inside the points (Eqs. 8-14, 16-17) and weigh by
+    Eqs. 24-25 (:mod:`agents.fastslam.kim`); the landmark update and initialisation are the UT with
+    alpha = 0.01, beta = 2, kappa = 0 (Eqs. 18-23). The paper resamples below N_eff = 50%: the
+    study presets set ``resample_threshold=0.5``; the preset itself keeps the project's setting.
+    """
+    vehicle, landmark = UnscentedTransform(0.002, 2.0, 0.0), UnscentedTransform(0.01, 2.0, 0.0)
+    return Plan(vehicle, vehicle, landmark, landmark, augmented=True)
+
+
+def ukf_fastslam2_plan(**_: Any) -> Plan:
+    """Kim et al. 2008's "UKF-aided FastSLAM 2.0" (Sec. V-A, B in Fig. 3): FastSLAM 2.0's linearised
+    proposal, and their UT landmark update and initialisation (alpha = 0.01, beta = 2, kappa = 0)."""
+    lin, landmark = Linearization(), UnscentedTransform(0.01, 2.0, 0.0)
+    return Plan(lin, lin, landmark, landmark)
+
+
+def upf_fastslam_plan(**_: Any) -> Plan:
+    """Kim et al. 2008's "modified UPF-aided FastSLAM" (Sec. V-A, C in Fig. 3): their augmented unscented
+    proposal and weight (:func:`ufastslam_kim_plan`), with EKF landmark steps."""
+    vehicle, lin = UnscentedTransform(0.002, 2.0, 0.0), Linearization()
+    return Plan(vehicle, vehicle, lin, lin, augmented=True)
+
+
 def cfastslam_plan(**_: Any) -> Plan:
     """Cubature FastSLAM (Song et al., ICRA 2012): the cubature rule in all four slots."""
     cub = CubatureRule()
@@ -80,6 +108,9 @@ PRESETS: dict[str, Callable[..., Plan]] = {
     "fastslam1": fastslam1_plan,
     "fastslam2": fastslam2_plan,
     "ufastslam": ufastslam_plan,
+    "ufastslam-kim": ufastslam_kim_plan,
+    "ukf-fastslam2": ukf_fastslam2_plan,
+    "upf-fastslam": upf_fastslam_plan,
     "cfastslam": cfastslam_plan,
     "hybrid": hybrid_plan,
 }

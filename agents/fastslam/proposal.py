@@ -27,7 +27,7 @@ from agents.gwi import psd_sqrt, wrap_angle
 from agents.gwi.gaussian import gaussian_loglik, gaussian_loglik_2d, kalman_update, wrapped_difference
 from agents.models import MotionModel, RangeBearingModel
 
-__all__ = ["GWIProposal", "MotionSampling", "joint_index"]
+__all__ = ["GWIProposal", "MotionSampling", "draw_from_proposal", "joint_index"]
 
 
 def joint_index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[Any, Any]:
@@ -36,6 +36,21 @@ def joint_index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[Any, Any]:
     if len(rows) == n and (slots == slots[0]).all():
         return slice(None), (slice(None), int(slots[0]))
     return rows, (rows, slots)
+
+
+def draw_from_proposal(
+    ps: ParticleSet, rng: np.random.Generator, transforms: SlotTransforms
+) -> tuple[np.ndarray, np.ndarray]:
+    """s_i ~ N(s_i, P_i), then P_i = 0 (seed step 3; Kim et al.'s Eq. 15); returns the proposal sampled from.
+
+    The square root repairs an indefinite P_i (counted in the ``sampling`` slot)."""
+    proposal = (ps.poses.copy(), ps.pose_covs.copy())
+    sqrt_cov, report = psd_sqrt(ps.pose_covs, "repair", name="pose covariance")
+    transforms.count(SAMPLING, report)
+    ps.poses = ps.poses + np.einsum("nij,nj->ni", sqrt_cov, rng.standard_normal((ps.n, 3)))
+    ps.poses[:, 2] = wrap_angle(ps.poses[:, 2])
+    ps.pose_covs = np.zeros_like(ps.pose_covs)
+    return proposal
 
 
 class MotionSampling:
@@ -198,13 +213,8 @@ class GWIProposal:
         ``reobserved`` lists the (landmark slot, z) that every particle
         re-observed; with ``exact_weight`` they replace Eq. 9's terms.
         """
-        proposal = (ps.poses.copy(), ps.pose_covs.copy())
+        proposal = draw_from_proposal(ps, rng, self.transforms)
         self.last_proposal = proposal
-        sqrt_cov, report = psd_sqrt(ps.pose_covs, "repair", name="pose covariance")
-        self.transforms.count(SAMPLING, report)
-        ps.poses = ps.poses + np.einsum("nij,nj->ni", sqrt_cov, rng.standard_normal((ps.n, 3)))
-        ps.poses[:, 2] = wrap_angle(ps.poses[:, 2])
-        ps.pose_covs = np.zeros_like(ps.pose_covs)
         if self.exact_weight and reobserved:
             return self._exact_weight(ps, reobserved, predicted, proposal)
         return log_w

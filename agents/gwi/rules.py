@@ -225,8 +225,15 @@ class PointRule:
 
     def points(self, mean: np.ndarray, cov: np.ndarray, policy: SqrtPolicy = "raise") -> np.ndarray:
         """The points for N(mean, cov), shape (..., p, n)."""
+        return self.sigma_points(mean, cov, policy)[0]
+
+    def sigma_points(
+        self, mean: np.ndarray, cov: np.ndarray, policy: SqrtPolicy = "raise"
+    ) -> tuple[np.ndarray, SqrtReport]:
+        """The points for N(mean, cov), shape (..., p, n), and the square root's report (its repairs)."""
         mean, cov = _check_input(mean, cov)
-        return mean[..., None, :] + self._offsets(cov, policy)[0]
+        offsets, report = self._offsets(cov, policy)
+        return mean[..., None, :] + offsets, report
 
     def _offsets(self, cov: np.ndarray, policy: SqrtPolicy) -> tuple[np.ndarray, SqrtReport]:
         """S xi_j for every point, shape (..., p, n), and the square root's report."""

@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 
+import slam_env
 from slam_env import BUILTIN_SCENARIOS, Scenario, load_scenario
 
 
@@ -73,3 +74,30 @@ def test_unknown_name():
         load_scenario("paper42")
     with pytest.raises(FileNotFoundError):
         load_scenario("/nonexistent/file.json")
+
+
+@pytest.mark.parametrize(
+    ("name", "speed", "max_range"),
+    [("kim-preliminary", 1.0, 20.0), ("kim-noise", 1.0, 20.0), ("kim-consistency", 0.6, 5.0)],
+)
+def test_kim_scenarios_carry_their_vehicle_and_sensor(name, speed, max_range):
+    """Kim et al. 2008's setups: the env takes the scenario's vehicle (wheelbase 0.26 m) and sensor by default."""
+    env = slam_env.LandmarkSLAMEnv(scenario=name)
+    assert env.config.vehicle.wheelbase == 0.26 and env.config.vehicle.speed == speed
+    assert env.config.sensor.max_range == max_range and env.config.sensor.field_of_view == pytest.approx(np.pi)
+    assert env.config.dt == 0.025 and env.config.sensor.scan_every == 8  # control at 40 Hz, scans at 5 Hz
+    assert env.scenario.to_dict()["env"] == env.scenario.env
+
+
+def test_arguments_override_the_scenarios_settings_field_by_field():
+    env = slam_env.LandmarkSLAMEnv(scenario="kim-consistency", vehicle={"speed": 0.5}, dt=0.05)
+    assert env.config.vehicle.speed == 0.5 and env.config.vehicle.wheelbase == 0.26 and env.config.dt == 0.05
+    assert slam_env.LandmarkSLAMEnv(scenario="paper41").config.vehicle.wheelbase == 4.0  # no env table: defaults
+
+
+def test_an_unknown_env_key_is_refused(tmp_path):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"start_pose": [0, 0, 0], "waypoints": [[5, 0]], "landmarks": [[1, 1]],
+                                "env": {"vehicle": {}, "robot": {}}}))  # fmt: skip
+    with pytest.raises(ValueError, match="env takes the keys"):
+        slam_env.load_scenario(path)

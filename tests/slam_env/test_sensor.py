@@ -55,3 +55,16 @@ def test_measurement_noise_statistics():
     assert abs(range_err.std() / 0.1 - 1) < 0.03 and abs(bearing_err.std() / 0.02 - 1) < 0.03
     assert abs(range_err.mean()) < 4 * 0.1 / math.sqrt(1e5)
     assert abs(bearing_err.mean()) < 4 * 0.02 / math.sqrt(1e5)
+
+
+def test_a_noisy_range_below_zero_loses_the_detection():
+    """A landmark 0.05 m ahead with sigma_r = 0.3 m: about 43% of the noisy ranges would be negative; they are
+    dropped, the others keep their id, and no range is negative."""
+    rng = np.random.default_rng(3)
+    lms = np.array([[0.05, 0.0], [10.0, 0.0]])
+    kept_near = 0
+    for _ in range(400):
+        ids, ranges, _ = observe_landmarks(np.zeros(3), lms, SensorConfig(), (0.3, 0.01), rng)
+        assert np.all(ranges >= 0) and 1 in ids.tolist()
+        kept_near += 0 in ids.tolist()
+    assert 0.45 < kept_near / 400 < 0.7  # P(0.05 + N(0, 0.3^2) >= 0) = 0.566

@@ -224,3 +224,16 @@ def test_slam_sweep_bad_options_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main([str(bad), "--out", str(tmp_path / "o")])
     assert exit_info.value.code == 2 and "unknown key(s) ['seeds']" in capsys.readouterr().err
+
+
+def test_options_reach_every_built_in_agent_and_enter_the_identity_only_when_given(tiny_scenario):
+    from agents.experiment.sweep import compute_sweep_task
+
+    plain = _small(tiny_scenario, plans=("CCUU", "ufastslam-kim"), particles=(10,), runs=1)
+    never = _small(tiny_scenario, plans=("CCUU", "ufastslam-kim"), particles=(10,), runs=1,
+                   options={"resample_threshold": 0.0})  # fmt: skip
+    assert "options" not in plain.identity() and never.identity()["options"] == [["resample_threshold", 0.0]]
+    group = plain.cells()[0].group
+    resampled = [e["diagnostics"]["resample_count"] for e in compute_sweep_task(plain, group, 0).agents]
+    held = [e["diagnostics"]["resample_count"] for e in compute_sweep_task(never, group, 0).agents]
+    assert all(n > 0 for n in resampled) and held == [0, 0]
