@@ -31,7 +31,7 @@ import slam_env
 from agents.baselines import DeadReckoning
 from agents.estimator import Estimator, missing_members
 from agents.fastslam import PRESETS, for_log, settings_for
-from agents.fastslam.plan import parse_plan
+from agents.fastslam.plan import is_plan_code, parse_plan
 from agents.models import motion_model_for
 
 __all__ = ["BASELINES", "AgentFactory", "AgentSpecError", "probe_log", "resolve_agent"]
@@ -99,14 +99,6 @@ class AgentFactory:
         return self.target(**{k: v for k, v in offered.items() if k in self.accepted})
 
 
-def _is_plan_code(spec: str) -> bool:
-    try:
-        parse_plan(spec)
-    except ValueError:
-        return False
-    return True
-
-
 def _load_module(source: str) -> Any:
     if source in _MODULES:
         return _MODULES[source]
@@ -148,7 +140,7 @@ def resolve_agent(spec: str) -> AgentFactory:
         return AgentFactory(spec, "preset")
     if spec in BASELINES:
         return AgentFactory(spec, "baseline")
-    if ":" not in spec and _is_plan_code(spec):
+    if ":" not in spec and is_plan_code(spec):
         return AgentFactory(spec, "plan")
     if ":" not in spec:
         raise AgentSpecError(

@@ -44,7 +44,7 @@ from agents.experiment.plugins import resolve_agent
 from agents.experiment.spec import FORMAT, estimator_seed
 from agents.experiment.store import TaskKind, TaskResult
 from agents.fastslam import FastSLAMSettings
-from agents.fastslam.plan import all_plan_codes, parse_plan, plan_code
+from agents.fastslam.plan import all_plan_codes, is_plan_code, parse_plan, plan_code
 from agents.replay import replay
 
 __all__ = [
@@ -61,15 +61,6 @@ __all__ = [
 #: Every field of :class:`SweepSpec`, the keys a sweep file may use.
 _KEYS = ("plans", "scenarios", "noise", "particles", "association", "runs", "first_seed", "options")
 _NOISE_FIELDS = ("sigma_v", "sigma_g", "sigma_r", "sigma_b")
-
-
-def is_plan_code(plan: str) -> bool:
-    """True when ``plan`` is in the plan notation (:func:`agents.fastslam.plan.parse_plan`), not an agent name."""
-    try:
-        parse_plan(plan)
-    except ValueError:
-        return False
-    return True
 
 
 def canonical_plan(plan: str) -> str:

@@ -80,28 +80,13 @@ class FastSLAM:
         self.pose_step: MotionSampling | GWIProposal | AugmentedUnscentedProposal
         if plan.samples_motion:
             self.pose_step = MotionSampling(self.motion_model, self.control_noise_cov, self.dt, self.compiled)
-        elif plan.augmented:
-            self.pose_step = AugmentedUnscentedProposal(
-                plan.proposal_prediction,  # type: ignore[arg-type]  # a PointRule: Plan checks it
-                self.transforms,
-                self.motion_model,
-                self.measurement_model,
-                self.control_noise_cov,
-                self.measurement_noise_cov,
-                self.dt,
-            )
-        else:
-            self.pose_step = GWIProposal(
-                self.transforms,
-                self.motion_model,
-                self.measurement_model,
-                self.control_noise_cov,
-                self.measurement_noise_cov,
-                self.dt,
-                settings.exact_weight,
-                name,
-                self.compiled,
-            )
+        else:  # the proposal steps share their models and noise
+            models = (self.transforms, self.motion_model, self.measurement_model, self.control_noise_cov,
+                      self.measurement_noise_cov, self.dt)  # fmt: skip
+            if plan.augmented:  # Plan checks that the proposal rule is a point rule
+                self.pose_step = AugmentedUnscentedProposal(plan.proposal_prediction, *models)  # type: ignore[arg-type]
+            else:
+                self.pose_step = GWIProposal(*models, settings.exact_weight, name, self.compiled)
         self.association: Association = association_type(settings.association).from_settings(
             settings, self.measurement_model, self.pose_step.keeps_pose_covariance
         )

@@ -11,7 +11,16 @@ import numpy as np
 
 from agents.gwi import CubatureRule, GWIRule, Linearization, Moments, PointRule, SqrtReport, UnscentedTransform
 
-__all__ = ["PLAN_LETTERS", "SLOTS", "Plan", "SlotTransforms", "all_plan_codes", "parse_plan", "plan_code"]
+__all__ = [
+    "PLAN_LETTERS",
+    "SLOTS",
+    "Plan",
+    "SlotTransforms",
+    "all_plan_codes",
+    "is_plan_code",
+    "parse_plan",
+    "plan_code",
+]
 
 #: The four rule slots of the unified step (REFERENCE.md section 3, seed Eqs. 4-13).
 SLOTS = ("proposal_prediction", "proposal_update", "landmark_update", "landmark_init")
@@ -101,6 +110,15 @@ def parse_plan(code: str) -> Plan:
         return Plan(*rules)
     except ValueError as err:
         raise ValueError(f"plan code {code!r}: {err} ('-' is for both proposal slots only)") from None
+
+
+def is_plan_code(text: str) -> bool:
+    """True when ``text`` is in the plan notation (:func:`parse_plan`) rather than, say, an agent's name."""
+    try:
+        parse_plan(text)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def plan_code(plan: Plan) -> str:
