@@ -31,9 +31,12 @@ def test_every_plan_code_round_trips():
 
 
 def test_presets_have_their_codes():
-    codes = {name: plan_code(factory()) for name, factory in PRESETS.items()}
+    five = ("fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid")  # Kim's own variants have scaled UTs
+    codes = {name: plan_code(PRESETS[name]()) for name in five}
     assert codes == {"fastslam1": "--LL", "fastslam2": "LLLL", "ufastslam": "UUUU", "cfastslam": "CCCC",
                      "hybrid": "CCUU"}  # fmt: skip
+    with pytest.raises(ValueError, match="has no letter"):
+        plan_code(PRESETS["ukf-fastslam2"]())
     assert parse_plan("- - L L").samples_motion and not parse_plan("L L L L").samples_motion
 
 
