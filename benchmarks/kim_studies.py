@@ -20,6 +20,7 @@ compared. Writes ``benchmarks/results/local/kim2008.json`` (``UPDATE_RESULTS=1``
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -228,10 +229,74 @@ def consistency(out: Path, figure: Path | None) -> dict:
     return result
 
 
+def _ci(v: dict, digits: int = 2) -> str:
+    return f"{v['mean']:.{digits}f} ({v['ci95'][0]:.{digits}f}-{v['ci95'][1]:.{digits}f})"
+
+
+def markdown(summary: dict) -> str:
+    """The README's tables: the paper's figure beside ours, orderings, paired differences and verdicts."""
+    pre, noise, cons = summary["preliminary"], summary["noise"], summary["consistency"]
+    lines = ["Preliminary experiment (Fig. 3, Table II): mean squared position error [m^2], 10 runs, 3 particles.", "",
+             "| | estimator | paper (Table II) | Kim's form: plan, MSE (95% CI) | unified form: plan, MSE (95% CI) |",
+             "|---|---|---:|---|---|"]  # fmt: skip
+    kim, uni = pre["forms"]["Kim's form"], pre["forms"]["unified form"]
+    for letter in "ABCD":
+        paper = TABLE_II.get(letter)
+        lines.append(
+            f"| {letter} | {NAMES[letter]} | {'' if paper is None else f'{paper:.3f}'} "
+            f"| `{kim['estimators'][letter]['plan']}` {_ci(kim['estimators'][letter])} "
+            f"| `{uni['estimators'][letter]['plan']}` {_ci(uni['estimators'][letter])} |"
+        )
+    lines += ["", "| paper's claim | paper | Kim's form: paired diff [m^2] (95% CI), verdict | unified form |",
+              "|---|---|---|---|"]  # fmt: skip
+    for claim in kim["claims"]:
+        a, b = kim["claims"][claim], uni["claims"][claim]
+        paper = "D/A = 0.317" if claim == "D better than A" else "yes (Fig. 3)"
+        lines.append(
+            f"| {claim} | {paper} | {a['diff_mean']:+.2f} ({a['ci95'][0]:+.2f} to {a['ci95'][1]:+.2f}), "
+            f"**{a['verdict']}** | {b['diff_mean']:+.2f} ({b['ci95'][0]:+.2f} to {b['ci95'][1]:+.2f}), "
+            f"**{b['verdict']}** |"
+        )
+    lines += ["", f"Ordering, worst to best: paper A B C D; Kim's form {' '.join(kim['ordering_worst_to_best'])}; "
+              f"unified form {' '.join(uni['ordering_worst_to_best'])}. D/A: paper {pre['paper_ratio_D_over_A']:.3f}, "
+              f"Kim's form {kim['ratio_D_over_A']:.3f}, unified form {uni['ratio_D_over_A']:.3f}.", ""]  # fmt: skip
+    plans = list(next(iter(noise["table"].values())))
+    lines += ["Noise study (Fig. 4): MSE [m^2], 5 runs, 10 particles.", "",
+              "| sigma_r, sigma_b | " + " | ".join(f"`{p}`" for p in plans) + " |",
+              "|---|" + "---|" * len(plans)]  # fmt: skip
+    for level, row in noise["table"].items():
+        fields = dict(part.split("=") for part in level.split(","))
+        label = f"{float(fields['sigma_r']):.1f} m, {np.degrees(float(fields['sigma_b'])):.0f} deg"
+        lines.append(f"| {label} | " + " | ".join(_ci(row[p], 3) for p in plans) + " |")
+    lines += ["", "| paper's claim (Fig. 4) | paper | ours |", "|---|---|---|"]
+    for claim, v in noise["claims"].items():
+        detail = (
+            f"{v['diff_mean']:+.3f} ({v['ci95'][0]:+.3f} to {v['ci95'][1]:+.3f}), " if "ci95" in v
+            else f"mean run-to-run sd {', '.join(f'{k} {x:.3f}' for k, x in v['mean_sd'].items())}: "
+        )  # fmt: skip
+        lines.append(f"| {claim} | yes | {detail}**{v['verdict']}** |")
+    low, high = cons["interval_95"]
+    lines += ["", f"Consistency study (Fig. 7): average pose NEES of 30 runs against the 95% interval "
+              f"[{low:.2f}, {high:.2f}] (the paper's [2.19, 3.93]).", "",
+              "| particles | estimator | scans inside the interval | consistent until [s] (of the run) |",
+              "|---:|---|---:|---:|"]  # fmt: skip
+    for particles, per in cons["particles"].items():
+        for name, v in per.items():
+            lines.append(f"| {particles} | `{name}` | {100 * v['fraction_of_scans_inside']:.0f}% "
+                         f"| {v['consistent_until_s']:.1f} ({v['duration_s']:.1f}) |")  # fmt: skip
+    for claim, v in cons["claims"].items():
+        lines.append(f"\n{claim}: {v['ufastslam_s']:.1f} s against {v['fastslam2_500_s']:.1f} s, **{v['verdict']}**.")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path("/tmp/kim2008"), help="where the studies' stores go")
+    parser.add_argument("--tables", type=Path, help="only print the README tables of a written summary JSON")
     args = parser.parse_args()
+    if args.tables is not None:
+        print(markdown(json.loads(args.tables.read_text())))
+        return
     update = os.environ.get("UPDATE_RESULTS") == "1"
     figure = ROOT / "docs" / "kim_consistency.png" if update else args.out / "kim_consistency.png"
     args.out.mkdir(parents=True, exist_ok=True)
@@ -241,6 +306,7 @@ def main() -> None:
         "consistency": consistency(args.out / "consistency", figure),
     }
     path = save_result("kim2008", summary)
+    print(markdown(summary))
     print(f"wrote {path} and {figure}")
 
 

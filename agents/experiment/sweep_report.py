@@ -153,18 +153,18 @@ def verdict(spec: SweepSpec, effects: list[dict]) -> list[str]:
             if not slot_rows:
                 continue
             resolved = [r for r in slot_rows if r["resolved"]]
-            runs = sum(r["runs"] for r in slot_rows)
             if resolved:
                 best = max(resolved, key=lambda r: abs(r["diff_mean"]))
                 lo, hi = best["diff_ci95"]
                 matter.append(
                     f"{slot} (switching {best['switch']} changes the path error by {best['diff_mean']:+.3f} m, "
-                    f"{100 * best['relative']:+.0f}%, 95% CI {lo:+.3f} to {hi:+.3f}; "
-                    f"{len(resolved)} of {len(slot_rows)} switches resolved; {runs} runs)"
+                    f"{100 * best['relative']:+.0f}%, 95% CI {lo:+.3f} to {hi:+.3f}, from {best['runs']} runs; "
+                    f"{len(resolved)} of {len(slot_rows)} switches resolved)"
                 )
             else:
                 largest = max(slot_rows, key=lambda r: abs(r["diff_mean"]))
-                idle.append(f"{slot} (largest effect {largest['diff_mean']:+.3f} m, unresolved; {runs} runs)")
+                effect = f"{largest['switch']} {largest['diff_mean']:+.3f} m"
+                idle.append(f"{slot} (largest effect {effect}, from {largest['runs']} runs)")
         text = f"- {where}: "
         text += ("the rule matters in " + "; ".join(matter)) if matter else "no slot's rule changes the path error"
         if idle:

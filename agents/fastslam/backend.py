@@ -192,7 +192,20 @@ def compiled_steps(backend: str, plan: Any, motion_model: Any, measurement_model
         return None
     if not numba_available():
         raise ImportError('backend="numba" needs numba: pip install -e ".[numba]" (or use backend="numpy")')
+    if _ill_conditioned(plan):  # its rounding would amplify any other summation order: numpy throughout
+        return None
     return CompiledSteps(plan, motion_model, measurement_model)
+
+
+def _ill_conditioned(plan: Any) -> bool:
+    """True when a point rule of ``plan`` has weights whose absolute sum exceeds :data:`MAX_COMPILED_STABILITY`
+    (in the dimension of its slot). Such a rule amplifies the last-bit differences of a compiled slot anywhere in
+    the step (a landmark mean feeds the proposal update), so the whole filter then runs the numpy code."""
+    dims = {"proposal_prediction": 5, "proposal_update": 5, "landmark_update": 2, "landmark_init": 2}
+    return any(
+        isinstance(rule, PointRule) and rule.stability_factor(dims[slot]) > MAX_COMPILED_STABILITY
+        for slot, rule in ((s, getattr(plan, s, None)) for s in dims)
+    )
 
 
 def warm_up() -> float:

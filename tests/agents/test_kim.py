@@ -131,7 +131,7 @@ def test_its_ill_conditioned_weights_run_the_numpy_code_in_both_backends():
     """The scaled UT's weights (about -2 10^4 at alpha = 0.01) would amplify another summation order's
     rounding: the compiled backend leaves those slots to numpy, so the backends stay in lockstep."""
     pytest.importorskip("numba")
-    from agents.fastslam.backend import MAX_COMPILED_STABILITY, CompiledSteps
+    from agents.fastslam.backend import MAX_COMPILED_STABILITY, CompiledSteps, compiled_steps
     from agents.models import BicycleModel, RangeBearingModel
 
     plan = PRESETS["ufastslam-kim"]()
@@ -139,3 +139,7 @@ def test_its_ill_conditioned_weights_run_the_numpy_code_in_both_backends():
     steps = CompiledSteps(plan, BicycleModel(), RangeBearingModel())
     assert steps.rules["landmark_update"] is None and steps.rules["landmark_init"] is None
     assert CompiledSteps(PRESETS["hybrid"](), BicycleModel(), RangeBearingModel()).rules["landmark_update"] is not None
+    # a plan with one such rule runs numpy in every slot: the rule would amplify a compiled slot's last bits too
+    for name in ("ufastslam-kim", "upf-fastslam", "ukf-fastslam2"):
+        assert compiled_steps("numba", PRESETS[name](), BicycleModel(), RangeBearingModel()) is None
+    assert compiled_steps("numba", PRESETS["hybrid"](), BicycleModel(), RangeBearingModel()) is not None
