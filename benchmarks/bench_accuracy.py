@@ -17,7 +17,7 @@ from _results import save_result
 import agents
 import slam_env
 
-PRESETS = ("fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid")
+PRESETS = tuple(sorted(agents.PRESETS))  # the five of the seed paper and Kim et al.'s three
 
 
 def one_run(task: tuple[str, int]) -> dict:

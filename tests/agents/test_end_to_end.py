@@ -21,6 +21,9 @@ BOUNDS = {
         "ufastslam": (1.9, 2.2),
         "cfastslam": (3.0, 3.4),
         "hybrid": (2.7, 3.1),
+        "ufastslam-kim": (1.2, 1.3),
+        "ukf-fastslam2": (1.1, 1.4),
+        "upf-fastslam": (2.7, 3.1),
     },
     "high": {
         "fastslam1": (8.5, 9.0),
@@ -28,6 +31,9 @@ BOUNDS = {
         "ufastslam": (5.8, 6.1),
         "cfastslam": (5.5, 6.1),
         "hybrid": (3.8, 3.9),
+        "ufastslam-kim": (5.9, 6.3),
+        "ukf-fastslam2": (7.4, 8.3),
+        "upf-fastslam": (6.7, 7.2),
     },
 }
 
