@@ -38,7 +38,7 @@ import numpy as np
 from agents.estimator import SLAMEstimate, check_observation
 from agents.models import BEARING, RANGE, MotionModel
 
-__all__ = ["MODES", "SmoothingReference", "gtsam_available"]
+__all__ = ["MODES", "SmoothingReference"]
 
 #: The reference's two modes.
 MODES = ("isam2", "batch")
@@ -51,15 +51,6 @@ ODOMETRY_FLOOR = (1e-8, 1e-8, 1e-10)
 
 #: Standard deviations of the prior on the known initial pose [m, m, rad].
 PRIOR_SIGMAS = (1e-4, 1e-4, 1e-5)
-
-
-def gtsam_available() -> bool:
-    """True when GTSAM can be imported."""
-    try:
-        import gtsam  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def _gtsam():
