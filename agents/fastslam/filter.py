@@ -34,7 +34,7 @@ from agents.fastslam.kim import AugmentedUnscentedProposal
 from agents.fastslam.landmarks import initialise_landmarks, scan_nis, update_landmarks
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
-from agents.fastslam.proposal import GWIProposal, MotionSampling
+from agents.fastslam.proposal import GWIProposal, MotionSampling, PoseStep
 from agents.fastslam.resampling import maybe_resample
 from agents.fastslam.settings import FastSLAMSettings
 
@@ -77,7 +77,7 @@ class FastSLAM:
         self.compiled = compiled_steps(settings.backend, plan, self.motion_model, self.measurement_model)
         if settings.exact_weight and plan.augmented:
             raise ValueError("exact_weight is FastSLAM 2.0's weight; an augmented plan has Kim et al.'s own")
-        self.pose_step: MotionSampling | GWIProposal | AugmentedUnscentedProposal
+        self.pose_step: PoseStep
         if plan.samples_motion:
             self.pose_step = MotionSampling(self.motion_model, self.control_noise_cov, self.dt, self.compiled)
         else:  # the proposal steps share their models and noise

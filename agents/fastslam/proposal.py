@@ -16,7 +16,7 @@ proposal with each re-observed landmark of a scan and finally draws the pose
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -27,7 +27,7 @@ from agents.gwi import psd_sqrt, wrap_angle
 from agents.gwi.gaussian import gaussian_loglik, gaussian_loglik_2d, kalman_update, wrapped_difference
 from agents.models import MotionModel, RangeBearingModel
 
-__all__ = ["GWIProposal", "MotionSampling", "draw_from_proposal", "joint_index"]
+__all__ = ["GWIProposal", "MotionSampling", "PoseStep", "draw_from_proposal", "joint_index"]
 
 
 def joint_index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[Any, Any]:
@@ -36,6 +36,35 @@ def joint_index(n: int, rows: np.ndarray, slots: np.ndarray) -> tuple[Any, Any]:
     if len(rows) == n and (slots == slots[0]).all():
         return slice(None), (slice(None), int(slots[0]))
     return rows, (rows, slots)
+
+
+class PoseStep(Protocol):
+    """What the filter asks of a pose step (:class:`MotionSampling`, :class:`GWIProposal`,
+    :class:`agents.fastslam.kim.AugmentedUnscentedProposal`): the one interface they each implement."""
+
+    #: True when the particles carry a pose covariance between scans (the association's gates use it).
+    keeps_pose_covariance: bool
+    #: True when the weight is the landmark update's predictive likelihood (FastSLAM 1.0).
+    weighs_by_landmark_update: bool
+
+    def predict(self, ps: ParticleSet, control: np.ndarray, dt: float, rng: np.random.Generator) -> None:
+        """Move every particle's pose (Gaussian) with one odometry sample."""
+        ...
+
+    def update(self, ps: ParticleSet, rows: np.ndarray, slots: np.ndarray, z: np.ndarray) -> np.ndarray | None:
+        """Update the proposal of the particles ``rows`` with one re-observed landmark; its log-weight terms."""
+        ...
+
+    def draw(
+        self,
+        ps: ParticleSet,
+        rng: np.random.Generator,
+        predicted: tuple[np.ndarray, np.ndarray],
+        reobserved: list[tuple[int, np.ndarray]],
+        log_w: np.ndarray,
+    ) -> np.ndarray:
+        """Draw each pose from its proposal at the end of a scan; the scan's log-weight terms."""
+        ...
 
 
 def draw_from_proposal(
