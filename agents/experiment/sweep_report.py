@@ -35,7 +35,7 @@ from agents.experiment.store import TaskRecord
 from agents.experiment.sweep import Cell, SweepSpec, is_plan_code
 from agents.fastslam.plan import PLAN_LETTERS, SLOTS
 
-__all__ = ["particle_curves", "plan_table", "slot_effects", "verdict", "write_sweep_outputs"]
+__all__ = ["particle_curves", "particles_figure", "plan_table", "slot_effects", "verdict", "write_sweep_outputs"]
 
 BOOTSTRAP_SEED = 20_240_601
 #: The rule switches of a slot, from -> to.
@@ -224,12 +224,14 @@ def _effects_figure(effects: list[dict], cell: Cell, path: Path) -> bool:
     return True
 
 
-def _particles_figure(curves: list[dict], key: tuple, path: Path) -> bool:
+def particles_figure(curves: list[dict], key: tuple) -> Any:
+    """Error against particle count, log-log, per plan of the (scenario, noise, association) ``key``, the
+    smoothing reference as a horizontal level; None when the sweep has no curve there."""
     from matplotlib.figure import Figure
 
     rows = [r for r in curves if (r["scenario"], r["noise"], r["association"]) == key]
     if not rows:
-        return False
+        return None
     fig = Figure(figsize=(7.0, 4.6))
     ax = fig.subplots()
     for plan in dict.fromkeys(r["plan"] for r in rows):
@@ -252,8 +254,7 @@ def _particles_figure(curves: list[dict], key: tuple, path: Path) -> bool:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return True
+    return fig
 
 
 def _fmt(x: float, digits: int = 3) -> str:
@@ -346,7 +347,9 @@ def write_sweep_outputs(spec: SweepSpec, records: list[TaskRecord], out: str | P
             images.append(name)
     for key in dict.fromkeys((c.scenario, c.noise, c.association) for c in spec.cells()):
         name = "particles_" + "_".join(Path(str(k)).stem for k in key).replace(",", "+").replace("=", "") + ".png"
-        if _particles_figure(summary["particle_curves"], key, out / name):
+        figure = particles_figure(summary["particle_curves"], key)
+        if figure is not None:
+            figure.savefig(out / name, dpi=110)
             images.append(name)
     _atomic_write(out / "report.md", report_markdown(spec, summary, images))
     return summary

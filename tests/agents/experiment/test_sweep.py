@@ -240,3 +240,34 @@ def test_options_reach_every_built_in_agent_and_enter_the_identity_only_when_giv
     resampled = [e["diagnostics"]["resample_count"] for e in compute_sweep_task(plain, group, 0).agents]
     held = [e["diagnostics"]["resample_count"] for e in compute_sweep_task(never, group, 0).agents]
     assert all(n > 0 for n in resampled) and held == [0, 0]
+
+
+def test_particle_curves_give_one_point_per_count_and_the_reference_as_a_level(tmp_path):
+    from agents.experiment.sweep_report import particle_curves, particles_figure, write_sweep_outputs
+
+    spec = SweepSpec(plans=("CCUU", "gtsam-isam2"), noise=("low",), particles=(30, 300, 3000), runs=4)
+    # the filter's error falls as 1/sqrt(particles); the reference does not depend on them
+    records = [
+        TaskRecord(group, seed, [
+            {"agent": "CCUU", "status": "ok", "diagnostics": {},
+             "metrics": {"position_error_mean": 0.4 + 3.0 / np.sqrt(spec.cell(group).particles) + 0.001 * seed,
+                         "landmark_error_mean": 0.3}},
+            {"agent": "gtsam-isam2", "status": "ok", "diagnostics": {},
+             "metrics": {"position_error_mean": 0.4, "landmark_error_mean": 0.2}},
+        ], {})
+        for group, seed in spec.tasks()
+    ]  # fmt: skip
+    curves = particle_curves(spec, records)
+    hybrid = [r for r in curves if r["plan"] == "CCUU"]
+    assert [r["particles"] for r in hybrid] == [30, 300, 3000] and all(r["runs"] == 4 for r in hybrid)
+    assert hybrid[0]["mean"] == pytest.approx(0.4 + 3.0 / np.sqrt(30) + 0.0015)
+    assert hybrid[0]["mean"] > hybrid[1]["mean"] > hybrid[2]["mean"]
+    assert particle_curves(SweepSpec(plans=("CCUU",), particles=(100,), runs=2), records[:1]) == []
+    summary = write_sweep_outputs(spec, records, tmp_path)
+    assert summary["particle_curves"] == curves
+    assert (tmp_path / "particles_paper41_low_known.png").read_bytes()[:4] == b"\x89PNG"
+    ax = particles_figure(curves, ("paper41", "low", "known")).axes[0]
+    levels = [line for line in ax.lines if "smoothing reference" in line.get_label()]
+    assert len(levels) == 1 and np.allclose(levels[0].get_ydata(), 0.4)
+    assert ax.get_xscale() == ax.get_yscale() == "log"
+    assert "## Error against particle count" in (tmp_path / "report.md").read_text()
