@@ -88,7 +88,8 @@ def consistency_section(spec: ExperimentSpec, summary: dict[str, Any]) -> list[s
         "NIS is the same test on each scan's innovations: a re-observed landmark's measurement against its "
         "prediction from the predicted pose and map, nu^T S^-1 nu with S = Hs P Hs^T + Hm Sigma Hm^T + R, "
         "weighted over the particles and averaged over the scan's re-observed landmarks. It averages 2 for a "
-        "consistent filter; unlike NEES it needs no ground truth, so it can be checked on real logs too.",
+        "consistent filter; unlike NEES it needs no ground truth, so it can be checked on real logs too. "
+        "'-': an agent that records no NIS (the smoothing reference, a plug-in).",
         "",
         "| noise | agent | pose NEES mean | pose NEES median (of run medians) | landmark NEES (final map) "
         "| NIS mean | NIS median |",
@@ -98,9 +99,14 @@ def consistency_section(spec: ExperimentSpec, summary: dict[str, Any]) -> list[s
         for name, v in block["agents"].items():
             lines.append(
                 f"| {noise} | {name} | {v['nees_mean']:.1f} | {v['nees_median']:.1f} | {v['landmark_nees_mean']:.1f} "
-                f"| {v['nis_mean']:.2f} | {v['nis_median']:.2f} |"
+                f"| {_or_dash(v['nis_mean'])} | {_or_dash(v['nis_median'])} |"
             )
     return lines
+
+
+def _or_dash(value: float, digits: int = 2) -> str:
+    """A number, or '-' where an agent does not report it (the smoothing reference records no NIS)."""
+    return f"{value:.{digits}f}" if math.isfinite(value) else "-"
 
 
 def position_metric(spec: ExperimentSpec) -> tuple[str, str, str]:

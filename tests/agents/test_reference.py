@@ -144,3 +144,6 @@ def test_slam_compare_reports_each_error_as_a_ratio_to_the_causal_reference(tmp_
     report = (out / "report.md").read_text()
     assert "gtsam-isam2's, run by run" in report
     assert "left out of the claim" in report
+    consistency = report[report.index("## Consistency") : report.index("## How many runs")]
+    rows = [line for line in consistency.splitlines() if line.startswith("| low | gtsam-isam2 |")]
+    assert len(rows) == 1 and rows[0].endswith("| - | - |")  # no NIS: a dash, not "nan"
