@@ -289,9 +289,9 @@ class SmoothingReference:
     def _pose_of(self, values: Any) -> np.ndarray:
         """The newest keyframe's pose in ``values`` moved on by the odometry since it."""
         relative = self._gtsam.Pose2(*self._keyframe_pose).between(self._gtsam.Pose2(*self._odometry_pose))
-        return self._compose(values.atPose2(self._pose_key(self._keyframe)), np.array(
-            [relative.x(), relative.y(), relative.theta()]
-        ))
+        return self._compose(
+            values.atPose2(self._pose_key(self._keyframe)), np.array([relative.x(), relative.y(), relative.theta()])
+        )
 
     def _pose_cov(self, keyframe_cov: np.ndarray, values: Any) -> np.ndarray:
         """World-frame covariance of the newest pose: the keyframe's marginal (body frame) rotated to the

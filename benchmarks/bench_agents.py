@@ -2,37 +2,46 @@
 
 Each figure is one whole replay (``agents.replay.record``: the filter and the
 replay around it), low noise, known association, the same log for every run.
-The numba kernels are compiled (or loaded from numba's on-disk cache) once
-before any timing, and that time is reported on its own (``compile_s``).
+The numba backend runs twice: on one thread, and with its kernels' particles
+split over every core (``threads``; from ``PARALLEL_MIN_PARTICLES`` particles on,
+the same numbers). The numba kernels are compiled (or loaded from numba's
+on-disk cache) once before any timing, and that time is reported on its own:
+``compile_s`` is this process's load, ``first_compile_s`` a compile from an
+empty cache in a fresh process (what the first run on a machine pays).
 ``--big N`` adds the hybrid at N particles, each in a fresh process so that its
 peak memory (``peak_rss_mb``) is its own.
 
 Run: ``python benchmarks/bench_agents.py [--particles 100 1000] [--backends numpy numba] [--big 10000]``;
 writes benchmarks/results/local/agents.json and prints a Markdown table. Run it on an
-idle machine: it uses one core.
+idle machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import platform
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 
 from _results import save_result
 
 import agents
 import slam_env
-from agents.fastslam.backend import warm_up
+from agents.fastslam.backend import kernel_threads, set_kernel_threads, warm_up
 from agents.replay import record
 
 PRESETS = ("fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid")
 SIMULATED_S = 135.8
 
 
-def time_loop(name: str, n_particles: int, backend: str, log: slam_env.EpisodeLog) -> dict:
-    """One replay of ``log``."""
+def time_loop(name: str, n_particles: int, backend: str, log: slam_env.EpisodeLog, threads: int = 1) -> dict:
+    """One replay of ``log``, the numba kernels on at most ``threads`` threads."""
+    threads = set_kernel_threads(threads)
     est = agents.make(name, log, n_particles=n_particles, seed=1, backend=backend)
     start = time.perf_counter()
     record(est, log)
@@ -41,32 +50,45 @@ def time_loop(name: str, n_particles: int, backend: str, log: slam_env.EpisodeLo
         "agent": name,
         "particles": n_particles,
         "backend": backend,
+        "threads": threads if backend == "numba" else 1,
         "loop_s": loop_s,
         "us_per_particle_step": 1e6 * loop_s / (n_particles * log.n_steps),
         "real_time_factor": float(log.times[-1] / loop_s),
     }
 
 
-def _big_run(args: tuple[str, int, str]) -> dict:
+def _big_run(args: tuple[str, int, str, int]) -> dict:
     """A run in a fresh (spawned) process: its time and its peak resident memory."""
-    name, n_particles, backend = args
+    name, n_particles, backend, threads = args
     warm_up()
-    row = time_loop(name, n_particles, backend, slam_env.simulate("paper41", "low", seed=0))
+    row = time_loop(name, n_particles, backend, slam_env.simulate("paper41", "low", seed=0), threads)
     row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return row
 
 
+def first_compile_s() -> float:
+    """The kernels' compile time from an empty cache, in a fresh process (the machine's own cache is untouched)."""
+    with tempfile.TemporaryDirectory() as cache:
+        code = "from agents.fastslam.backend import warm_up; print(warm_up())"
+        out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "NUMBA_CACHE_DIR": cache},
+                             check=True, capture_output=True, text=True)  # fmt: skip
+    return float(out.stdout.split()[-1])
+
+
 def main(particles=(100, 1000), backends=("numpy", "numba"), big=()) -> dict:
     compile_s = warm_up() if "numba" in backends else 0.0
+    cores = kernel_threads()
+    variants = [(b, t) for b in backends for t in ((1, cores) if b == "numba" and cores > 1 else (1,))]
     log = slam_env.simulate("paper41", "low", seed=0)
-    # interleaved so that load on the machine hits both backends alike
-    rows = [time_loop(name, n, backend, log) for n in particles for name in PRESETS for backend in backends]
+    # interleaved so that load on the machine hits every variant alike
+    rows = [time_loop(name, n, b, log, t) for n in particles for name in PRESETS for b, t in variants]
     context = multiprocessing.get_context("spawn")
     for n in big:
-        for backend in backends:
+        for backend, threads in variants:
             with context.Pool(1) as pool:
-                rows.append(pool.apply(_big_run, (("hybrid", n, backend),)))
-    result = {"machine": platform.machine(), "compile_s": compile_s, "rows": rows}
+                rows.append(pool.apply(_big_run, (("hybrid", n, backend, threads),)))
+    result = {"machine": platform.machine(), "cores": cores, "compile_s": compile_s,
+              "first_compile_s": first_compile_s() if "numba" in backends else 0.0, "rows": rows}  # fmt: skip
     save_result("agents", result, indent=1)
     return result
 
@@ -78,12 +100,15 @@ if __name__ == "__main__":
     parser.add_argument("--big", type=int, nargs="*", default=[], help="hybrid particle counts run in a fresh process")
     args = parser.parse_args()
     result = main(tuple(args.particles), tuple(args.backends), tuple(args.big))
-    print(f"numba kernels compiled or loaded in {result['compile_s']:.1f} s (not in the figures below)\n")
-    print("| agent | particles | backend | one loop [s] | x real time | us per particle-step | peak memory [MB] |")
-    print("|---|---:|---|---:|---:|---:|---:|")
+    print(f"numba kernels loaded in {result['compile_s']:.1f} s, compiled from an empty cache in "
+          f"{result['first_compile_s']:.1f} s (neither in the figures below)\n")  # fmt: skip
+    print("| agent | particles | backend | threads | one loop [s] | x real time | us per particle-step "
+          "| peak memory [MB] |")  # fmt: skip
+    print("|---|---:|---|---:|---:|---:|---:|---:|")
     for r in result["rows"]:
         peak = f"{r['peak_rss_mb']:.0f}" if "peak_rss_mb" in r else ""
         print(
-            f"| {r['agent']} | {r['particles']} | {r['backend']} | {r['loop_s']:.2f} | {r['real_time_factor']:.1f} "
+            f"| {r['agent']} | {r['particles']} | {r['backend']} | {r['threads']} | {r['loop_s']:.2f} "
+            f"| {r['real_time_factor']:.1f} "
             f"| {r['us_per_particle_step']:.3f} | {peak} |"
         )

@@ -54,6 +54,7 @@ class Scenario:
         if not isinstance(self.env, dict) or set(self.env) - set(ENV_KEYS):
             unknown = sorted(set(self.env) - set(ENV_KEYS)) if isinstance(self.env, dict) else self.env
             raise ValueError(f"scenario {self.name!r}: env takes the keys {list(ENV_KEYS)}, got {unknown!r}")
+
         def as_array(key: str, shape_tail: tuple[int, ...], min_rows: int) -> None:
             try:
                 arr = np.array(getattr(self, key), dtype=np.float64)

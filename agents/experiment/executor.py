@@ -15,6 +15,11 @@ parent stops them on SIGINT or SIGTERM, and on Linux the kernel kills them if
 the parent dies (``PR_SET_PDEATHSIG``), so no worker outlives the command.
 Workers are forked, so a plug-in module imported by the parent is not
 imported again.
+
+Threads: the compiled kernels may split their particles over numba's threads
+(:func:`agents.fastslam.backend.set_kernel_threads`). A local worker gets its
+share of the cores (all of them with ``--jobs 1``, one each with ``--jobs`` equal
+to the cores), and a Dask task one thread: a cluster's parallelism is its workers.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from agents.experiment.store import StoredExperiment, TaskKind, store_result, task_path
+from agents.fastslam.backend import set_kernel_threads
 
 __all__ = ["DEFAULT_RUN_TIMEOUT_S", "DaskExecutor", "Executor", "LocalProcesses"]
 
@@ -69,8 +75,13 @@ class Executor(Protocol):
         ...
 
 
-def _worker(kind: TaskKind, spec: StoredExperiment, group: str, index: int, out: Path) -> None:
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _worker(kind: TaskKind, spec: StoredExperiment, group: str, index: int, out: Path, threads: int) -> None:
     _die_with_parent()
+    set_kernel_threads(threads)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what stops
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _block_stop_signals(False)  # the fork inherited the parent's blocked mask
@@ -111,7 +122,8 @@ class LocalProcesses:
             while queue or running:
                 while queue and len(running) < self.jobs:
                     group, index = queue.pop(0)
-                    worker = context.Process(target=_worker, args=(kind, spec, group, index, out), daemon=True)
+                    args = (kind, spec, group, index, out, max(1, _cores() // self.jobs))
+                    worker = context.Process(target=_worker, args=args, daemon=True)
                     _block_stop_signals(True)  # a stop arrives after the fork, once the worker is registered
                     try:
                         worker.start()
@@ -195,8 +207,8 @@ class DaskExecutor:
         client = distributed.Client(self.scheduler or cluster)
         try:
             futures = {
-                client.submit(kind.compute, spec, group, index, key=f"{group}-{index:05d}", pure=False,
-                              retries=self.retries): (group, index)
+                client.submit(_one_thread_task, kind.compute, spec, group, index, key=f"{group}-{index:05d}",
+                              pure=False, retries=self.retries): (group, index)
                 for group, index in todo
             }  # fmt: skip
             for future in distributed.as_completed(futures):
@@ -212,6 +224,12 @@ class DaskExecutor:
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+def _one_thread_task(compute: Any, spec: StoredExperiment, group: str, index: int) -> Any:
+    """A Dask task: ``compute`` with the kernels on the worker thread alone."""
+    set_kernel_threads(1)
+    return compute(spec, group, index)
 
 
 def _dask() -> Any:

@@ -43,6 +43,7 @@ BASELINES: Mapping[str, Callable[[slam_env.EpisodeLog], Estimator]] = {
     "gtsam-batch": lambda log: _smoothing_reference(log, "batch"),
 }
 
+
 def _smoothing_reference(log: slam_env.EpisodeLog, mode: str) -> Estimator:
     """GTSAM's reference (:mod:`agents.reference`) with the models and noise the filters get for ``log``."""
     from agents.reference import SmoothingReference

@@ -191,11 +191,15 @@ class DatasetLogs:
 
     def identity(self) -> dict[str, Any]:
         """What these logs' runs depend on (recorded in config.json and every run file)."""
+        # the options only when set: an experiment without them keeps the identity it had before they entered it
+        options = {"duration": self.duration, "max_range": self.max_range, "truck": [list(t) for t in self.truck],
+                   "noise": [list(n) for n in self.noise]}  # fmt: skip
         return {
             "logs": "dataset",
             "dataset": self.dataset,
             "folder": Path(self.path).resolve().name,
             "robots": list(self.robots),
+            **{k: v for k, v in options.items() if v not in (None, [])},
         }
 
     @property

@@ -23,6 +23,24 @@ flags of ``slam-sweep``)::
     runs = 30
     first_seed = 0
     options = {resample_threshold = 0.5}   # settings of every built-in agent (as --option)
+
+Real logs are one more axis, beside the simulated scenarios::
+
+    datasets = ["utias:../shared/data/utias_mrclam/MRCLAM_Dataset6",   # every robot: one cell each
+                {dataset = "victoria", path = "../shared/data/victoria_park", duration = 600.0}]
+    dataset_noise = ["dataset"]      # the dataset's own noise, or "sigma_r=0.3,..." over it
+    association = ["ml"]
+
+A dataset entry is ``"utias:PATH"`` / ``"victoria:PATH"`` (a folder, relative to the current
+folder as for ``slam-compare``), or a table with the fields of
+:class:`agents.experiment.spec.DatasetLogs` (``dataset``, ``path``, ``robots``, ``duration``,
+``max_range``, ``truck``). Each UTIAS robot is a cell of its own (a log of its own). A real log has
+one realisation, so a dataset cell's seeds are the estimators' seeds: seed ``s`` replays the same
+log with estimator seed ``estimator_seed(s, 0)``, as the simulated cells do. ``dataset_noise`` is
+the filter's noise model for the datasets (the ``noise`` axis is the simulated scenarios': its
+presets describe the simulator). Victoria Park's truth is GPS in another frame, so its path error
+is the ATE after alignment (``ate_m``) and it has no landmark error; it needs estimated association.
+When ``datasets`` is given without ``scenarios``, the sweep has no simulated scenario.
 """
 
 from __future__ import annotations
@@ -31,7 +49,6 @@ import dataclasses
 import itertools
 import json
 import math
-import re
 import traceback
 from pathlib import Path
 from typing import Any
@@ -41,10 +58,20 @@ import numpy as np
 import slam_env
 from agents.estimator import ASSOCIATION_MODES
 from agents.experiment.plugins import resolve_agent
-from agents.experiment.spec import FORMAT, estimator_seed
+from agents.experiment.spec import FORMAT, DatasetLogs, estimator_seed
 from agents.experiment.store import TaskKind, TaskResult
+from agents.experiment.sweep_axes import (
+    DATASET_FIELDS,
+    DATASET_NOISE,
+    Cell,
+    canonical_dataset_noise,
+    canonical_noise,
+    canonical_plan,
+    dataset_entry,
+    noise_config,
+)
 from agents.fastslam import FastSLAMSettings
-from agents.fastslam.plan import all_plan_codes, is_plan_code, parse_plan, plan_code
+from agents.fastslam.plan import all_plan_codes, is_plan_code
 from agents.replay import replay
 
 __all__ = [
@@ -53,82 +80,41 @@ __all__ = [
     "SweepSpec",
     "canonical_plan",
     "compute_sweep_task",
+    "dataset_entry",
     "failed_sweep_task",
     "is_plan_code",
     "noise_config",
+    "read_sweep_file",
 ]
 
 #: Every field of :class:`SweepSpec`, the keys a sweep file may use.
-_KEYS = ("plans", "scenarios", "noise", "particles", "association", "runs", "first_seed", "options")
-_NOISE_FIELDS = ("sigma_v", "sigma_g", "sigma_r", "sigma_b")
+_KEYS = (
+    "plans", "scenarios", "datasets", "noise", "dataset_noise", "particles", "association", "runs", "first_seed",
+    "options",
+)  # fmt: skip
 
 
-def canonical_plan(plan: str) -> str:
-    """A plan code in its compact form (``"C C U U"`` -> ``"CCUU"``); an agent name unchanged.
-
-    Raises
-    ------
-    ValueError
-        For a name that is neither a plan code nor an agent ``slam-compare`` can build.
-    """
-    if not isinstance(plan, str) or not plan.strip():
-        raise ValueError(f"a plan must be a plan code such as 'C C U U' or an agent name, got {plan!r}")
-    if is_plan_code(plan):
-        return plan_code(parse_plan(plan))
-    resolve_agent(plan)  # an AgentSpecError (a ValueError) that names the valid agents
-    return plan
-
-
-def noise_config(noise: str) -> slam_env.NoiseConfig:
-    """A noise entry of a sweep: a preset name, or ``"sigma_b=0.05,sigma_r=0.2"`` over the defaults.
+def read_sweep_file(path: str | Path) -> dict[str, Any]:
+    """The table of a ``.toml`` or ``.json`` sweep file, not yet checked (:meth:`SweepSpec.from_mapping` checks it).
 
     Raises
     ------
     ValueError
-        For an unknown preset or field, or a value that is not a number >= 0.
+        For a file that does not parse (the message names the file).
     """
-    if "=" not in noise:
-        return slam_env.NoiseConfig.preset(noise)
-    values: dict[str, float] = {}
-    for part in noise.split(","):
-        key, _, raw = part.partition("=")
-        key = key.strip()
-        if key not in _NOISE_FIELDS:
-            raise ValueError(f"noise {noise!r}: unknown field {key!r}; expected some of {list(_NOISE_FIELDS)}")
-        try:
-            values[key] = float(raw)
-        except ValueError:
-            raise ValueError(f"noise {noise!r}: {key} must be a number, got {raw!r}") from None
-    return slam_env.NoiseConfig(**values)
+    path = Path(path)
+    text = path.read_text()
+    try:
+        if path.suffix == ".toml":
+            import tomllib
 
-
-def _canonical_noise(entry: Any) -> str:
-    if isinstance(entry, dict):  # a TOML inline table or a JSON object
-        entry = ",".join(f"{k}={entry[k]!r}" for k in sorted(entry))
-    if not isinstance(entry, str):
-        raise ValueError(f"a noise entry must be a preset name or 'sigma_b=0.05,...', got {entry!r}")
-    noise_config(entry)  # checked now
-    if "=" not in entry:
-        return entry
-    parts = sorted(p.strip().replace(" ", "") for p in entry.split(","))
-    return ",".join(parts)
-
-
-@dataclasses.dataclass(frozen=True)
-class Cell:
-    """One combination of the grid's axes (its seeds are the sweep's)."""
-
-    scenario: str
-    noise: str
-    particles: int
-    association: str
-
-    @property
-    def group(self) -> str:
-        """The cell's name in the run store (a folder name)."""
-        scenario = Path(self.scenario).stem if self.scenario.endswith(".json") else self.scenario
-        noise = self.noise.replace(",", "+")
-        return re.sub(r"[^A-Za-z0-9_.=+-]", "_", f"{scenario}_{noise}_n{self.particles}_{self.association}")
+            return tomllib.loads(text)
+        data = json.loads(text)
+    except ValueError as err:
+        raise ValueError(f"{path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a table of {list(_KEYS)}, got {type(data).__name__}")
+    return data
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,10 +126,11 @@ class SweepSpec:
     plans : tuple of str
         Plan codes (kept in compact form) and agent names; ``"all"`` expands to every plan code.
     scenarios : tuple of str
-        Built-in scenario names or JSON files.
+        Built-in scenario names or JSON files; ``("paper41",)`` when not given, none when only
+        ``datasets`` are.
     noise : tuple of str
-        Noise presets, or explicit values ``"sigma_b=0.05,sigma_r=0.2"`` (the other fields at their
-        defaults, which are the ``low`` preset's).
+        The simulated scenarios' noise: presets, or explicit values ``"sigma_b=0.05,sigma_r=0.2"``
+        (the other fields at their defaults, which are the ``low`` preset's).
     particles : tuple of int
     association : tuple of str
         ``known``, ``ml`` or ``jcbb``.
@@ -153,33 +140,47 @@ class SweepSpec:
     options : tuple of (name, value)
         Settings overrides for every built-in agent (fields of :class:`agents.FastSLAMSettings`, as
         ``slam-compare --option``); a TOML table or JSON object in a file.
+    datasets : tuple of DatasetLogs
+        Real logs (entries as :func:`dataset_entry` reads them); one cell per UTIAS robot.
+    dataset_noise : tuple of str
+        The datasets' noise models: ``"dataset"`` (the dataset's own) or explicit values over it.
     """
 
     plans: tuple[str, ...] = ("all",)
-    scenarios: tuple[str, ...] = ("paper41",)
+    scenarios: tuple[str, ...] = None  # type: ignore[assignment]  # resolved in __post_init__
     noise: tuple[str, ...] = ("low", "high")
     particles: tuple[int, ...] = (100,)
     association: tuple[str, ...] = ("known",)
     runs: int = 30
     first_seed: int = 0
     options: tuple[tuple[str, Any], ...] = ()
+    datasets: tuple[DatasetLogs, ...] = ()
+    dataset_noise: tuple[str, ...] = (DATASET_NOISE,)
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
-        for name in ("plans", "scenarios", "noise", "particles", "association"):
+        if self.scenarios is None:
+            put("scenarios", () if self.datasets else ("paper41",))
+        for name in ("plans", "scenarios", "noise", "particles", "association", "datasets", "dataset_noise"):
             value = getattr(self, name)
             if isinstance(value, (str, int)) or not hasattr(value, "__iter__"):
                 raise TypeError(f"{name} must be a list, got {value!r}")
             put(name, tuple(value))
-            if not getattr(self, name):
+            if not getattr(self, name) and name not in ("scenarios", "datasets"):
                 raise ValueError(f"{name} needs at least one entry")
+        if not self.scenarios and not self.datasets:
+            raise ValueError("a sweep needs at least one scenario or dataset")
+        put("datasets", tuple(dataset_entry(d) for d in self.datasets))
+        put("dataset_noise", tuple(canonical_dataset_noise(n) for n in self.dataset_noise))
+        if any(d.dataset == "victoria" for d in self.datasets) and "known" in self.association:
+            raise ValueError("victoria has no landmark ids: its association must be ml or jcbb, not known")
         plans: list[str] = []
         for plan in self.plans:
             plans += all_plan_codes() if plan == "all" else [canonical_plan(plan)]
         put("plans", tuple(dict.fromkeys(plans)))  # "all" and a code in it count once
-        put("noise", tuple(_canonical_noise(n) for n in self.noise))
+        put("noise", tuple(canonical_noise(n) for n in self.noise))
         for scenario in self.scenarios:
             slam_env.load_scenario(scenario)
         for n in self.particles:
@@ -192,7 +193,7 @@ class SweepSpec:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < (1 if name == "runs" else 0):
                 raise ValueError(f"{name} must be an integer >= {1 if name == 'runs' else 0}, got {value!r}")
-        for name in ("scenarios", "noise", "particles", "association"):
+        for name in ("scenarios", "noise", "particles", "association", "datasets", "dataset_noise"):
             if len(set(getattr(self, name))) != len(getattr(self, name)):
                 raise ValueError(f"{name} lists an entry twice: {list(getattr(self, name))}")
         options = dict(self.options) if not isinstance(self.options, dict) else self.options
@@ -203,7 +204,7 @@ class SweepSpec:
         put("options", tuple(sorted(options.items())))
         groups = [c.group for c in self.cells()]
         if len(set(groups)) != len(groups):
-            raise ValueError("two scenarios share a file name; rename one (the store names cells by it)")
+            raise ValueError("two scenarios or datasets share a name; rename one (the store names cells by it)")
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], source: str = "the sweep") -> SweepSpec:
@@ -214,41 +215,27 @@ class SweepSpec:
         if unknown:
             raise ValueError(f"{source}: unknown key(s) {unknown}; valid keys are {list(_KEYS)}")
         values: dict[str, Any] = {
-            k: (v if k in ("runs", "first_seed", "options") or not isinstance(v, (str, int)) else [v])
+            k: (v if k in ("runs", "first_seed", "options") or not isinstance(v, (str, int, dict)) else [v])
             for k, v in data.items()
         }
         return cls(**values)
 
     @classmethod
     def load(cls, path: str | Path) -> SweepSpec:
-        """A spec from a ``.toml`` or ``.json`` file.
-
-        Raises
-        ------
-        ValueError
-            For a file that does not parse, or a key or value the spec refuses (the message names the file).
-        """
-        path = Path(path)
-        text = path.read_text()
-        try:
-            if path.suffix == ".toml":
-                import tomllib
-
-                data = tomllib.loads(text)
-            else:
-                data = json.loads(text)
-        except ValueError as err:
-            raise ValueError(f"{path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
-        return cls.from_mapping(data, str(path))
-
-    def replace(self, **changes: Any) -> SweepSpec:
-        """A copy with ``changes`` (the command's flags over a file's values)."""
-        return dataclasses.replace(self, **changes)
+        """A spec from a ``.toml`` or ``.json`` file (:func:`read_sweep_file`)."""
+        return cls.from_mapping(read_sweep_file(path), str(path))
 
     def cells(self) -> list[Cell]:
-        """Every combination of scenario, noise, particle count and association mode."""
+        """Every combination of scenario, noise, particle count and association mode; then every
+        dataset log (each UTIAS robot) with every dataset noise, particle count and association mode."""
         axes = itertools.product(self.scenarios, self.noise, self.particles, self.association)
-        return [Cell(*combination) for combination in axes]
+        cells = [Cell(*combination) for combination in axes]
+        for logs in self.datasets:
+            for robot in logs.indices:
+                label = f"{logs.label}:r{robot}" if logs.dataset == "utias" else logs.label
+                for noise, n, mode in itertools.product(self.dataset_noise, self.particles, self.association):
+                    cells.append(Cell(label, noise, n, mode, dataset=logs, robot=robot))
+        return cells
 
     def cell(self, group: str) -> Cell:
         """The cell a store group names."""
@@ -287,12 +274,22 @@ class SweepSpec:
             "association": list(self.association),
             # only when given: a sweep without options keeps the identity it had before they existed
             **({"options": [[k, v] for k, v in self.options]} if self.options else {}),
+            **(
+                {"datasets": [d.identity() for d in self.datasets], "dataset_noise": list(self.dataset_noise)}
+                if self.datasets
+                else {}
+            ),
         }
 
     def to_mapping(self) -> dict[str, Any]:
         """The spec as a sweep file's table (plans in compact codes)."""
         table = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
         table["options"] = dict(self.options)
+        table["datasets"] = [
+            {k: v for k, v in dataclasses.asdict(d).items() if k in DATASET_FIELDS and v not in (None, ())}
+            | {"robots": list(d.robots), "truck": dict(d.truck)}
+            for d in self.datasets
+        ]
         return table
 
 
@@ -308,7 +305,7 @@ def compute_sweep_task(spec: SweepSpec, group: str, index: int) -> TaskResult:
     """
     cell = spec.cell(group)
     # the same log for every association mode (estimated association ignores the ids), so modes pair too
-    log = slam_env.simulate(cell.scenario, noise_config(cell.noise), seed=index)
+    log = cell.load(index)
     seed = estimator_seed(index, 0)
     records: list[dict[str, Any]] = []
     logs: dict[str, str] = {}
@@ -317,7 +314,7 @@ def compute_sweep_task(spec: SweepSpec, group: str, index: int) -> TaskResult:
         try:
             result = replay(_build(plan, log, cell, seed, spec.options), log)
             metrics = result.metrics()
-            if not math.isfinite(metrics["position_error_mean"]):
+            if not math.isfinite(metrics[cell.path_metric]):
                 raise FloatingPointError("the position error is not finite (the estimator diverged)")
             record["metrics"] = metrics
             record["diagnostics"] = {"resample_count": result.diagnostics.get("resample_count")}

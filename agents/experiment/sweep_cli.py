@@ -3,6 +3,7 @@
     slam-sweep sweep.toml --out results/sweep
     slam-sweep --plans all --noise low high --runs 30 --out results/sweep
     slam-sweep sweep.toml --out results/sweep --executor dask --scheduler tcp://host:8786
+    slam-sweep --plans fastslam2 hybrid --datasets utias:../shared/data/utias_mrclam/MRCLAM_Dataset6 --association ml
 
 The flags are the keys of a sweep file (:class:`agents.experiment.sweep.SweepSpec`) and win over
 the file's values. Exit codes: 0 when every run finished, 1 when a run failed, 2 for bad options,
@@ -20,7 +21,7 @@ from pathlib import Path
 from agents.experiment.errors import run_command, run_stoppable
 from agents.experiment.options import add_executor_arguments, executor_from_arguments
 from agents.experiment.runner import run_tasks
-from agents.experiment.sweep import SWEEP_TASKS, SweepSpec
+from agents.experiment.sweep import SWEEP_TASKS, SweepSpec, read_sweep_file
 
 __all__ = ["build_parser", "main"]
 
@@ -31,7 +32,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("spec", nargs="?", type=Path, help="a sweep file (.toml or .json); flags override it")
     parser.add_argument("--plans", nargs="+", help="plan codes ('C C U U', '--LL'), 'all', or agent names")
     parser.add_argument("--scenarios", nargs="+", help="built-in scenario names or JSON files (paper41)")
+    parser.add_argument("--datasets", nargs="+",
+                        help="real logs: 'utias:FOLDER' (one cell per robot) or 'victoria:FOLDER'; "
+                             "without --scenarios, no simulated scenario runs")  # fmt: skip
     parser.add_argument("--noise", nargs="+", help="noise presets or 'sigma_b=0.05,sigma_r=0.2' (low high)")
+    parser.add_argument("--dataset-noise", nargs="+",
+                        help="the datasets' noise: 'dataset' or 'sigma_r=0.3,...' over it (dataset)")  # fmt: skip
     parser.add_argument("--particles", nargs="+", type=int, help="particle counts (100)")
     parser.add_argument("--association", nargs="+", help="known, ml and/or jcbb (known)")
     parser.add_argument("--runs", type=int, help="seeds per cell (30)")
@@ -45,13 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def spec_from_arguments(args: argparse.Namespace) -> SweepSpec:
-    """The sweep file's spec (or the defaults) with the flags given on the command line over it."""
-    spec = SweepSpec.load(args.spec) if args.spec is not None else None
-    flags = {k: getattr(args, k) for k in ("plans", "scenarios", "noise", "particles", "association", "runs",
-                                           "first_seed") if getattr(args, k) is not None}  # fmt: skip
-    if spec is None:
-        return SweepSpec(**flags)
-    return spec.replace(**flags) if flags else spec
+    """The sweep file's table (or the defaults) with the flags given on the command line over it."""
+    table = read_sweep_file(args.spec) if args.spec is not None else {}
+    keys = ("plans", "scenarios", "datasets", "noise", "dataset_noise", "particles", "association", "runs",
+            "first_seed")  # fmt: skip
+    flags = {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
+    return SweepSpec.from_mapping(table | flags, str(args.spec or "the flags"))
 
 
 def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:

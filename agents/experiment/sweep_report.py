@@ -17,7 +17,6 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import itertools
 import json
@@ -44,18 +43,35 @@ METRICS = {"position_error_mean": "path error", "landmark_error_mean": "landmark
 
 
 def _values(spec: SweepSpec, records: list[TaskRecord], metric: str) -> dict[str, dict[str, dict[int, float]]]:
-    """cell group -> plan -> seed -> the metric (NaN for a failed run)."""
+    """cell group -> plan -> seed -> the metric (NaN for a failed run, or where the cell's truth has none).
+
+    The path error is the cell's own path metric (:attr:`Cell.path_metric`: the ATE after alignment
+    where the truth is in another frame)."""
+    cells = {c.group: c for c in spec.cells()}
     out: dict[str, dict[str, dict[int, float]]] = {}
     for rec in records:
+        cell = cells.get(rec.group)
+        key = cell.path_metric if cell is not None and metric == "position_error_mean" else metric
         per_plan = out.setdefault(rec.group, {})
         for entry in rec.agents:
-            value = entry["metrics"].get(metric, math.nan) if entry["status"] == "ok" else math.nan
+            value = entry["metrics"].get(key, math.nan) if entry["status"] == "ok" else math.nan
             per_plan.setdefault(entry["agent"], {})[rec.index] = float(value)
     return out
 
 
 def _cell_fields(cell: Cell) -> dict[str, Any]:
-    return dataclasses.asdict(cell)
+    return cell.fields()
+
+
+def _finite_or_none(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None: summary.json stays standard JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value
 
 
 def slot_effects(spec: SweepSpec, records: list[TaskRecord], metric: str = "position_error_mean") -> list[dict]:
@@ -147,6 +163,8 @@ def verdict(spec: SweepSpec, effects: list[dict]) -> list[str]:
         if not rows:
             continue
         where = f"{cell.scenario}, {cell.noise} noise, {cell.particles} particles, {cell.association} association"
+        if cell.path_metric != "position_error_mean":
+            where += f" (path error: {cell.path_metric})"
         matter, idle = [], []
         for slot in SLOTS:
             slot_rows = [r for r in rows if r["slot"] == slot]
@@ -177,7 +195,7 @@ def verdict(spec: SweepSpec, effects: list[dict]) -> list[str]:
 
 def runs_csv(records: list[TaskRecord]) -> str:
     """One row per (cell, seed, plan)."""
-    fields = ["cell", "seed", "plan", "status", *METRICS, "nees_mean", "wall_time_s"]
+    fields = ["cell", "seed", "plan", "status", *METRICS, "ate_m", "nees_mean", "wall_time_s"]
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
@@ -186,7 +204,7 @@ def runs_csv(records: list[TaskRecord]) -> str:
             m = e["metrics"]
             writer.writerow(
                 {"cell": rec.group, "seed": rec.index, "plan": e["agent"], "status": e["status"]}
-                | {k: m.get(k, "") for k in (*METRICS, "nees_mean", "wall_time_s")}
+                | {k: m.get(k, "") for k in (*METRICS, "ate_m", "nees_mean", "wall_time_s")}
             )
     return buffer.getvalue()
 
@@ -267,10 +285,18 @@ def report_markdown(spec: SweepSpec, summary: dict[str, Any], images: list[str])
         "# Sweep",
         "",
         f"{len(spec.plans)} plans x {len(spec.cells())} cells x {len(spec.seeds)} seeds "
-        f"(first seed {spec.first_seed}); scenarios {', '.join(spec.scenarios)}; noise {', '.join(spec.noise)}; "
+        f"(first seed {spec.first_seed}); logs {', '.join(dict.fromkeys(c.scenario for c in spec.cells()))}; "
+        f"noise {', '.join((spec.noise if spec.scenarios else ()) + (spec.dataset_noise if spec.datasets else ()))}; "
         f"particles {', '.join(map(str, spec.particles))}; association {', '.join(spec.association)}. Errors are "
         "metres, time-averaged over each run. Every plan runs on the same logs with the same estimator seed, "
-        "so differences are paired run by run. Intervals are 95% percentile-bootstrap intervals over seeds.",
+        "so differences are paired run by run. Intervals are 95% percentile-bootstrap intervals over seeds."
+        + (
+            " A dataset's seeds are its estimators' seeds (a real log has one realisation); where its truth is "
+            "in another frame (Victoria Park's GPS), the path error is the RMSE at the truth after alignment "
+            "(`ate_m`) and there is no landmark error."
+            if spec.datasets
+            else ""
+        ),
         "",
         "## Which slots' rules matter",
         "",
@@ -283,33 +309,39 @@ def report_markdown(spec: SweepSpec, summary: dict[str, Any], images: list[str])
         "A switch is **resolved** when its Bonferroni-adjusted interval (level 1 - 0.05/m, m the switches tested "
         "in the cell and metric) excludes zero; the table shows the plain 95% interval.",
         "",
-        "| noise | particles | association | metric | slot | switch | pairs | runs | effect [m] (95% CI) | relative |",
-        "|---|---:|---|---|---|---|---:|---:|---|---:|",
+        "| log | noise | particles | association | metric | slot | switch | pairs | runs | effect [m] (95% CI) "
+        "| relative |",
+        "|---|---|---:|---|---|---|---|---:|---:|---|---:|",
     ]
     for r in summary["slot_effects"]:
         lo, hi = r["diff_ci95"]
         mark = " **resolved**" if r["resolved"] else ""
         lines.append(
-            f"| {r['noise']} | {r['particles']} | {r['association']} | {METRICS[r['metric']]} | {r['slot']} "
+            f"| {r['scenario']} | {r['noise']} | {r['particles']} | {r['association']} | {METRICS[r['metric']]} "
+            f"| {r['slot']} "
             f"| {r['switch']} | {r['pairs']} | {r['runs']} | {r['diff_mean']:+.3f} ({lo:+.3f} to {hi:+.3f}){mark} "
             f"| {100 * r['relative']:+.1f}% |"
         )
     lines += ["", "## Plans, best first (path error)", ""]
-    lines += ["| noise | particles | association | plan | runs | mean [m] (95% CI) |", "|---|---:|---|---|---:|---|"]
+    lines += [
+        "| log | noise | particles | association | plan | runs | mean [m] (95% CI) |",
+        "|---|---|---:|---|---|---:|---|",
+    ]
     for cell in spec.cells():
         rows = [r for r in summary["plans"] if _cell_fields(cell).items() <= r.items()]
         shown = rows[:10] + [r for r in rows[10:] if not is_plan_code(r["plan"]) or r["plan"] in _PRESET_CODES]
         for r in shown:
             lines.append(
-                f"| {r['noise']} | {r['particles']} | {r['association']} | {_label(r['plan'])} | {r['runs']} "
+                f"| {r['scenario']} | {r['noise']} | {r['particles']} | {r['association']} | {_label(r['plan'])} "
+                f"| {r['runs']} "
                 f"| {_fmt(r['mean'])} ({_fmt(r['ci95'][0])}-{_fmt(r['ci95'][1])}) |"
             )
     if summary["particle_curves"]:
         lines += ["", "## Error against particle count", ""]
-        lines += ["| noise | plan | particles | runs | mean [m] (95% CI) |", "|---|---|---:|---:|---|"]
+        lines += ["| log | noise | plan | particles | runs | mean [m] (95% CI) |", "|---|---|---|---:|---:|---|"]
         for r in summary["particle_curves"]:
             lines.append(
-                f"| {r['noise']} | {_label(r['plan'])} | {r['particles']} | {r['runs']} "
+                f"| {r['scenario']} | {r['noise']} | {_label(r['plan'])} | {r['particles']} | {r['runs']} "
                 f"| {_fmt(r['mean'])} ({_fmt(r['ci95'][0])}-{_fmt(r['ci95'][1])}) |"
             )
     lines += ["", "## Figures", "", *[f"![{name}]({name})" for name in images]]
@@ -339,7 +371,7 @@ def write_sweep_outputs(spec: SweepSpec, records: list[TaskRecord], out: str | P
     }
     summary["verdict"] = verdict(spec, effects)
     _atomic_write(out / "runs.csv", runs_csv(records))
-    _atomic_write(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    _atomic_write(out / "summary.json", json.dumps(_finite_or_none(summary), indent=1, allow_nan=False) + "\n")
     images = []
     for cell in spec.cells():
         name = f"slot_effects_{cell.group}.png"

@@ -141,8 +141,10 @@ class KnownAssociation:
     supports_exact_weight = True
 
     @classmethod
-    def from_settings(cls, settings: Any, model: RangeBearingModel, keeps_pose_covariance: bool) -> KnownAssociation:
-        """Known association has no settings."""
+    def from_settings(
+        cls, settings: Any, model: RangeBearingModel, keeps_pose_covariance: bool, compiled: Any = None
+    ) -> KnownAssociation:
+        """Known association has no settings (and no kernel of its own)."""
         return cls()
 
     def reset(self) -> None:

@@ -27,7 +27,17 @@ from agents.gwi import Linearization
 from agents.gwi.rules import CubatureRule, PointRule, UnscentedTransform
 from agents.models import BicycleModel, RangeBearingModel, TruckModel, UnicycleModel
 
-__all__ = ["BACKENDS", "CompiledSteps", "compiled_steps", "default_backend", "numba_available", "warm_up"]
+__all__ = [
+    "BACKENDS",
+    "PARALLEL_MIN_PARTICLES",
+    "CompiledSteps",
+    "compiled_steps",
+    "default_backend",
+    "kernel_threads",
+    "numba_available",
+    "set_kernel_threads",
+    "warm_up",
+]
 
 #: The backends a filter can run on.
 BACKENDS = ("numpy", "numba")
@@ -41,6 +51,44 @@ def numba_available() -> bool:
 def default_backend() -> str:
     """``"numba"`` when it is installed, else ``"numpy"``."""
     return "numba" if numba_available() else "numpy"
+
+
+#: From this many particles on, the prediction, proposal-update and landmark-update kernels run on numba's
+#: threads (when more than one is allowed): below it, starting the threads costs about what they save.
+PARALLEL_MIN_PARTICLES = 256
+
+
+def kernel_threads() -> int:
+    """The threads the compiled kernels may use in the calling thread (1 without numba or its TBB layer)."""
+    if not numba_available():
+        return 1
+    import numba
+
+    from agents.fastslam.kernel_threads import PARALLEL_AVAILABLE
+
+    return int(numba.get_num_threads()) if PARALLEL_AVAILABLE else 1
+
+
+def set_kernel_threads(threads: int) -> int:
+    """Let the compiled kernels of the calling thread use at most ``threads`` threads; returns the number set.
+
+    The local executor gives each of its ``--jobs`` workers its share of the cores, and a Dask task gets
+    one thread (a cluster's parallelism is its workers). Capped at numba's ``NUMBA_NUM_THREADS``.
+
+    Raises
+    ------
+    ValueError
+        For ``threads`` that is not an integer >= 1.
+    """
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+    if not numba_available():
+        return 1
+    import numba
+
+    allowed = min(threads, numba.config.NUMBA_NUM_THREADS)
+    numba.set_num_threads(allowed)
+    return allowed
 
 
 def _motion_code(model: Any) -> tuple[int, np.ndarray] | None:
@@ -106,6 +154,12 @@ class CompiledSteps:
             "landmark_init": _rule_arrays(plan.landmark_init, 2) if measured else None,
         }
 
+    def _threads(self, poses: np.ndarray) -> int:
+        """The threads a kernel over ``poses`` runs on; 1: the plain kernel (the same numbers either way)."""
+        if poses.shape[0] < PARALLEL_MIN_PARTICLES:
+            return 1
+        return kernel_threads()
+
     def motion_sample(
         self,
         poses: np.ndarray,
@@ -127,9 +181,10 @@ class CompiledSteps:
         rule = self.rules["proposal_prediction"]
         if rule is None or self.motion is None:
             return None
-        out_poses, out_covs, ok = self.kernels.predict_moments(
-            poses, covs, control, control_cov, dt, *self.motion, *rule, self.axis_invariant
-        )
+        args = (poses, covs, control, control_cov, dt, *self.motion, *rule, self.axis_invariant)
+        threads = self._threads(poses)
+        kernel = self.kernels.predict_moments_parallel if threads > 1 else self.kernels.predict_moments
+        out_poses, out_covs, ok = kernel(*args, threads)
         return (out_poses, out_covs) if ok else None
 
     def proposal_update(
@@ -145,10 +200,13 @@ class CompiledSteps:
         rule = self.rules["proposal_update"]
         if rule is None:
             return None
-        out_poses, out_covs, loglik, ok = self.kernels.proposal_update(
+        args = (
             np.ascontiguousarray(poses), np.ascontiguousarray(pose_covs), np.ascontiguousarray(means),
             np.ascontiguousarray(covs), z, noise, *rule,
         )  # fmt: skip
+        threads = self._threads(poses)
+        kernel = self.kernels.proposal_update_parallel if threads > 1 else self.kernels.proposal_update
+        out_poses, out_covs, loglik, ok = kernel(*args, threads)
         return (out_poses, out_covs, loglik) if ok else None
 
     def landmark_update(
@@ -158,9 +216,10 @@ class CompiledSteps:
         rule = self.rules["landmark_update"]
         if rule is None:
             return None
-        out_means, out_covs, loglik, ok = self.kernels.landmark_update(
-            np.ascontiguousarray(poses), np.ascontiguousarray(means), np.ascontiguousarray(covs), z, noise, *rule
-        )
+        args = (np.ascontiguousarray(poses), np.ascontiguousarray(means), np.ascontiguousarray(covs), z, noise, *rule)
+        threads = self._threads(poses)
+        kernel = self.kernels.landmark_update_parallel if threads > 1 else self.kernels.landmark_update
+        out_means, out_covs, loglik, ok = kernel(*args, threads)
         return (out_means, out_covs, loglik) if ok else None
 
     def landmark_init(
@@ -174,6 +233,26 @@ class CompiledSteps:
         poses = np.ascontiguousarray(poses)
         out_means, out_covs, ok = self.kernels.landmark_init(poses, z, noise, unit, wm, wc, linear)
         return (out_means, out_covs) if ok else None
+
+    def candidate_columns(
+        self,
+        world: np.ndarray,
+        ps: Any,
+        cols: np.ndarray,
+        base: float,
+        distance_sq: float,
+        limit: float,
+        window: np.ndarray | None,
+        max_drift_sq: float,
+    ) -> np.ndarray:
+        """ML association's search window: the mask over ``cols`` of the landmarks some particle holds near
+        ``world`` (the arguments as :func:`agents.fastslam.kernels.candidate_columns` takes them)."""
+        return self.kernels.candidate_columns(
+            np.ascontiguousarray(world), np.ascontiguousarray(ps.poses), np.ascontiguousarray(ps.landmark_means),
+            np.ascontiguousarray(ps.landmark_covs), np.ascontiguousarray(ps.exists), np.ascontiguousarray(ps.pose_covs),
+            cols, float(base), float(distance_sq), float(limit),
+            np.zeros((0, 11)) if window is None else np.ascontiguousarray(window), float(max_drift_sq),
+        )  # fmt: skip
 
     def pose_mean(self, poses: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """The weighted mean pose with the circular mean heading."""
@@ -228,10 +307,19 @@ def warm_up() -> float:
     for linear in (True, False):
         p5, p2 = (0, 0) if linear else (11, 5)
         u5, w5, u2, w2 = np.zeros((p5, 5)), np.full(p5, 1.0 / max(p5, 1)), np.zeros((p2, 2)), np.full(p2, 0.2)
-        kernels.predict_moments(poses, covs, np.ones(2), noise, 0.1, 0, params, u5, w5, w5, True, linear, True)
-        kernels.proposal_update(poses, covs + np.eye(3), means, lm_covs, z, noise, u5, w5, w5, True, linear)
-        kernels.landmark_update(poses, means, lm_covs, z, noise, u2, w2, w2, True, linear)
+        for suffix in ("", "_parallel") if kernels.PARALLEL_AVAILABLE else ("",):
+            getattr(kernels, "predict_moments" + suffix)(
+                poses, covs, np.ones(2), noise, 0.1, 0, params, u5, w5, w5, True, linear, True, 2
+            )
+            getattr(kernels, "proposal_update" + suffix)(
+                poses, covs + np.eye(3), means, lm_covs, z, noise, u5, w5, w5, True, linear, 2
+            )
+            getattr(kernels, "landmark_update" + suffix)(poses, means, lm_covs, z, noise, u2, w2, w2, True, linear, 2)
         kernels.landmark_init(poses, z, noise, u2, w2, w2, linear)
     kernels.motion_sample(poses, np.ones((2, 2)), noise, 1.0, np.ones(2), 0.1, 0, params)
+    exists, cols = np.ones((2, 2), dtype=bool), np.arange(2)
+    for window in (np.zeros((0, 11)), np.zeros((2, 11))):
+        kernels.candidate_columns(means, poses, np.ones((2, 2, 2)), lm_covs[:, None].repeat(2, 1), exists, covs, cols,
+                                  1.0, 1.0, 4.0, window, 4.0)  # fmt: skip
     kernels.pose_mean(poses, np.full(2, 0.5))
     return time.perf_counter() - start

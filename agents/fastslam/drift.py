@@ -96,11 +96,15 @@ class RevisitDrift:
         last match over the particles (the widest; the gate decides), which
         reads the prefix sums once per landmark rather than once per particle.
         """
-        now = scan - 1
-        seen = np.minimum(ps.last_seen[:, cols].min(axis=0), now)
-        window = self._sums[now] - self._sums[seen]  # (C, 11)
+        window = self.spread_window(ps, cols, scan)
         position_trace = _position_trace(window, ps.poses[:, None, :2])  # (N, C)
         return self.cap(position_trace) * (position_trace + distance**2 * window[:, 0])
+
+    def spread_window(self, ps: ParticleSet, cols: np.ndarray, scan: int) -> np.ndarray:
+        """The prefix-sum window (C, 11) of :meth:`spread`: since each landmark's oldest last match."""
+        now = scan - 1
+        seen = np.minimum(ps.last_seen[:, cols].min(axis=0), now)
+        return self._sums[now] - self._sums[seen]
 
     def drift(self, ps: ParticleSet, cols: np.ndarray, scan: int) -> np.ndarray:
         """Dead-reckoning pose drift since each landmark's last match, (N, C, 3, 3).

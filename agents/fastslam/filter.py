@@ -88,7 +88,7 @@ class FastSLAM:
             else:
                 self.pose_step = GWIProposal(*models, settings.exact_weight, name, self.compiled)
         self.association: Association = association_type(settings.association).from_settings(
-            settings, self.measurement_model, self.pose_step.keeps_pose_covariance
+            settings, self.measurement_model, self.pose_step.keeps_pose_covariance, self.compiled
         )
         if settings.exact_weight and not self.association.supports_exact_weight:
             raise ValueError(f"exact_weight is implemented for association='known' only, not {settings.association!r}")

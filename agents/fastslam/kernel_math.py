@@ -2,10 +2,10 @@
 
 Each mirrors a numpy function with the same operation order where that is
 cheap to keep: angle wrapping (:func:`agents.gwi.wrap_angle`), the batched
-square root (:func:`agents.gwi.psd_sqrt`), the motion models and their
-Jacobians (:mod:`agents.models`), the range-bearing model, the weighted-point
-moments (:func:`agents.gwi.rules.point_transform`) and the Kalman update
-(:func:`agents.gwi.gaussian.kalman_update`).
+square root (:func:`agents.gwi.psd_sqrt`), the weighted-point moments
+(:func:`agents.gwi.rules.point_transform`) and the Kalman update
+(:func:`agents.gwi.gaussian.kalman_update`). The models are in
+:mod:`agents.fastslam.kernel_models`.
 """
 
 from __future__ import annotations
@@ -16,29 +16,23 @@ import numpy as np
 from numba import njit
 
 __all__ = [
-    "BICYCLE",
-    "TRUCK",
-    "UNICYCLE",
     "all_finite",
     "all_zero",
     "batch_sqrt",
-    "block_cholesky",
     "cholesky",
     "deviations",
+    "eigen_sqrt",
     "kalman",
     "linear_moments",
-    "motion",
-    "motion_jacobian",
-    "motion_linearised",
     "offsets",
     "point_cross",
     "point_moments",
-    "range_bearing",
-    "range_bearing_jacobian",
+    "pose_mean",
+    "sparse_offsets",
+    "unit_support",
     "wrap",
 ]
 
-BICYCLE, UNICYCLE, TRUCK = 0, 1, 2
 _TWO_PI = 2.0 * math.pi
 _LOG_2PI = math.log(2.0 * math.pi)
 _TINY = float(np.finfo(np.float64).tiny)
@@ -92,134 +86,40 @@ def all_zero(a: np.ndarray) -> bool:
 
 
 @njit(cache=True)
+def eigen_sqrt(mat: np.ndarray, low: np.ndarray) -> bool:
+    """V sqrt(Lambda) of the symmetric part of ``mat`` (n, n) into ``low``: agents.gwi.psd_sqrt's square root
+    of a matrix that is not positive definite; False when it is indefinite beyond rounding (numpy repairs it)."""
+    n = mat.shape[0]
+    sym = np.empty((n, n))
+    scale = 0.0
+    for r in range(n):
+        scale = max(scale, abs(mat[r, r]))
+        for c in range(n):
+            sym[r, c] = 0.5 * (mat[r, c] + mat[c, r])
+    values, vectors = np.linalg.eigh(sym)
+    if values[0] / max(scale, _TINY) < -_NEGATIVE_TOL:
+        return False
+    for c in range(n):
+        root = math.sqrt(max(values[c], 0.0))
+        for r in range(n):
+            low[r, c] = vectors[r, c] * root
+    return True
+
+
+@njit(cache=True)
 def batch_sqrt(mats: np.ndarray, lows: np.ndarray) -> bool:
     """agents.gwi.psd_sqrt's batch rule: the Cholesky factor of every matrix when all are positive definite,
     else V sqrt(Lambda) of every matrix; False when one is indefinite (the numpy code repairs and counts it)."""
-    n_batch, n = mats.shape[0], mats.shape[1]
+    n_batch = mats.shape[0]
     for i in range(n_batch):
         if not cholesky(mats[i], lows[i]):
             break
     else:
         return True
-    sym = np.empty((n, n))
     for i in range(n_batch):
-        scale = 0.0
-        for r in range(n):
-            scale = max(scale, abs(mats[i, r, r]))
-            for c in range(n):
-                sym[r, c] = 0.5 * (mats[i, r, c] + mats[i, c, r])
-        values, vectors = np.linalg.eigh(sym)
-        if values[0] / max(scale, _TINY) < -_NEGATIVE_TOL:
+        if not eigen_sqrt(mats[i], lows[i]):
             return False
-        for c in range(n):
-            root = math.sqrt(max(values[c], 0.0))
-            for r in range(n):
-                lows[i, r, c] = vectors[r, c] * root
     return True
-
-
-@njit(cache=True)
-def block_cholesky(pose_covs: np.ndarray, control_cov: np.ndarray, lows: np.ndarray) -> bool:
-    """The Cholesky factors of blockdiag(P_i, Q') (N, n, n) from those of the blocks (the same numbers: the
-    factor of a block-diagonal matrix is block-diagonal); False when some block is not positive definite."""
-    n_batch, c_dim = pose_covs.shape[0], control_cov.shape[0]
-    control_low = np.zeros((c_dim, c_dim))
-    if not cholesky(control_cov, control_low):
-        return False
-    for i in range(n_batch):
-        if not cholesky(pose_covs[i], lows[i, :3, :3]):
-            return False
-        lows[i, 3:, 3:] = control_low
-    return True
-
-
-@njit(cache=True, inline="always")
-def motion(model: int, params: np.ndarray, x: float, y: float, phi: float, v: float, g: float, dt: float):
-    """One motion step of ``model`` (see the module docstring); the same operation order as agents.models."""
-    if model == BICYCLE:
-        direction = g + phi
-        step = v * dt
-        turned = wrap(phi + step * math.sin(g) / params[0])
-        return x + step * math.cos(direction), y + step * math.sin(direction), turned
-    if model == UNICYCLE:
-        return x + v * dt * math.cos(phi), y + v * dt * math.sin(phi), wrap(phi + g * dt)
-    wheelbase, offset, a, b = params[0], params[1], params[2], params[3]
-    tan_g = math.tan(g)
-    vc = v / (1.0 - tan_g * offset / wheelbase)
-    c, s = math.cos(phi), math.sin(phi)
-    turn = vc / wheelbase * tan_g
-    return (
-        x + dt * (vc * c - turn * (a * s + b * c)),
-        y + dt * (vc * s + turn * (a * c - b * s)),
-        wrap(phi + dt * turn),
-    )
-
-
-@njit(cache=True, inline="always")
-def _bicycle_jacobian(c: float, s: float, sin_g: float, v: float, g: float, dt: float, wheelbase: float,
-                      jac: np.ndarray) -> None:  # fmt: skip
-    """The bicycle's entries of d pose' / d [pose; control] from cos and sin of G + phi and sin G."""
-    jac[0, 2] = -v * dt * s
-    jac[1, 2] = v * dt * c
-    jac[0, 3] = dt * c
-    jac[0, 4] = -v * dt * s
-    jac[1, 3] = dt * s
-    jac[1, 4] = v * dt * c
-    jac[2, 3] = dt * sin_g / wheelbase
-    jac[2, 4] = v * dt * math.cos(g) / wheelbase
-
-
-@njit(cache=True)
-def motion_jacobian(model: int, params: np.ndarray, phi: float, v: float, g: float, dt: float, jac: np.ndarray):
-    """d pose' / d [pose; control] (3, 5) into ``jac`` (agents.models' Jacobians)."""
-    jac[:, :] = 0.0
-    jac[0, 0] = jac[1, 1] = jac[2, 2] = 1.0
-    if model == BICYCLE:
-        a = g + phi
-        _bicycle_jacobian(math.cos(a), math.sin(a), math.sin(g), v, g, dt, params[0], jac)
-    elif model == UNICYCLE:
-        c, s = math.cos(phi), math.sin(phi)
-        jac[0, 2] = -v * dt * s
-        jac[1, 2] = v * dt * c
-        jac[0, 3] = dt * c
-        jac[1, 3] = dt * s
-        jac[2, 4] = dt
-    else:
-        wheelbase, offset, a, b = params[0], params[1], params[2], params[3]
-        tan_g = math.tan(g)
-        vc = v / (1.0 - tan_g * offset / wheelbase)
-        c, s = math.cos(phi), math.sin(phi)
-        turn = vc / wheelbase * tan_g
-        jac[0, 2] = dt * (-vc * s - turn * (a * c - b * s))
-        jac[1, 2] = dt * (vc * c + turn * (-a * s - b * c))
-        denom = 1.0 - tan_g * offset / wheelbase
-        sec2 = 1.0 + tan_g**2
-        dvc = (1.0 / denom, v * (offset / wheelbase) * sec2 / denom**2)
-        dturn = (dvc[0] * tan_g / wheelbase, (dvc[1] * tan_g + vc * sec2) / wheelbase)
-        for j in range(2):
-            jac[0, 3 + j] = dt * (dvc[j] * c - dturn[j] * (a * s + b * c))
-            jac[1, 3 + j] = dt * (dvc[j] * s + dturn[j] * (a * c - b * s))
-            jac[2, 3 + j] = dt * dturn[j]
-
-
-@njit(cache=True, inline="always")
-def range_bearing(x: float, y: float, phi: float, mx: float, my: float):
-    dx = mx - x
-    dy = my - y
-    return math.sqrt(dx * dx + dy * dy), wrap(math.atan2(dy, dx) - phi)
-
-
-@njit(cache=True)
-def range_bearing_jacobian(x: float, y: float, mx: float, my: float, jac: np.ndarray) -> None:
-    """[Hs, Hm] (2, 5) into ``jac``."""
-    dx = mx - x
-    dy = my - y
-    d2 = dx * dx + dy * dy
-    d = math.sqrt(d2)
-    jac[0, 3], jac[0, 4] = dx / d, dy / d
-    jac[1, 3], jac[1, 4] = -dy / d2, dx / d2
-    jac[0, 0], jac[0, 1], jac[1, 0], jac[1, 1] = -jac[0, 3], -jac[0, 4], -jac[1, 3], -jac[1, 4]
-    jac[0, 2], jac[1, 2] = 0.0, -1.0
 
 
 @njit(cache=True)
@@ -273,6 +173,37 @@ def offsets(low: np.ndarray, unit: np.ndarray, mean: np.ndarray, points: np.ndar
         for r in range(n):
             acc = 0.0
             for c in range(n):
+                acc += low[r, c] * unit[j, c]
+            dev[j, r] = acc
+            points[j, r] = mean[r] + acc
+
+
+@njit(cache=True)
+def unit_support(unit: np.ndarray):
+    """The columns where each unit point xi_j (p, n) is not zero, (p, n) (the first ``counts[j]`` of row j) and
+    their counts (p,): the axis-aligned rules (UT, cubature) have one per point."""
+    p, n = unit.shape
+    columns = np.zeros((p, n), dtype=np.int64)
+    counts = np.zeros(p, dtype=np.int64)
+    for j in range(p):
+        for c in range(n):
+            if unit[j, c] != 0.0:
+                columns[j, counts[j]] = c
+                counts[j] += 1
+    return columns, counts
+
+
+@njit(cache=True)
+def sparse_offsets(low: np.ndarray, unit: np.ndarray, columns: np.ndarray, counts: np.ndarray, mean: np.ndarray,
+                   points: np.ndarray, dev: np.ndarray) -> None:  # fmt: skip
+    """:func:`offsets` over the nonzero entries of each xi_j (:func:`unit_support`): the same sums, as a zero
+    entry adds only a signed zero, with n times fewer products for an axis-aligned rule."""
+    p, n = unit.shape
+    for j in range(p):
+        for r in range(n):
+            acc = 0.0
+            for k in range(counts[j]):
+                c = columns[j, k]
                 acc += low[r, c] * unit[j, c]
             dev[j, r] = acc
             points[j, r] = mean[r] + acc
@@ -364,18 +295,15 @@ def point_cross(
 
 
 @njit(cache=True)
-def motion_linearised(model: int, params: np.ndarray, x: float, y: float, phi: float, v: float, g: float, dt: float,
-                      jac: np.ndarray):  # fmt: skip
-    """:func:`motion` and :func:`motion_jacobian` at one point, the bicycle's shared sines and cosines taken once
-    (the same values, so the same bits)."""
-    if model != BICYCLE:
-        motion_jacobian(model, params, phi, v, g, dt, jac)
-        return motion(model, params, x, y, phi, v, g, dt)
-    wheelbase = params[0]
-    direction = g + phi
-    c, s, sin_g = math.cos(direction), math.sin(direction), math.sin(g)
-    step = v * dt
-    jac[:, :] = 0.0
-    jac[0, 0] = jac[1, 1] = jac[2, 2] = 1.0
-    _bicycle_jacobian(c, s, sin_g, v, g, dt, wheelbase, jac)
-    return x + step * c, y + step * s, wrap(phi + step * sin_g / wheelbase)
+def pose_mean(poses, weights):
+    """Weighted mean pose (3,): (x, y) and the circular mean heading."""
+    x = y = s = c = 0.0
+    for i in range(poses.shape[0]):
+        w = weights[i]
+        x += w * poses[i, 0]
+        y += w * poses[i, 1]
+        s += w * math.sin(poses[i, 2])
+        c += w * math.cos(poses[i, 2])
+    out = np.empty(3)
+    out[0], out[1], out[2] = x, y, math.atan2(s, c)
+    return out

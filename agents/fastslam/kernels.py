@@ -23,14 +23,22 @@ a matrix needs a repair or an input is not finite, so the repair policy, its
 counts and the errors for bad input live in one place. The random numbers are drawn by the caller with the
 filter's generator, in the numpy backend's order.
 
+The three kernels that carry the load at many particles (the prediction,
+the proposal update and the landmark update) come twice: as written, and as
+``*_parallel``, which splits the particles into ranges run on numba's threads.
+Each particle's arithmetic is the same in both (no sum runs across particles),
+so both give the same bits; :class:`agents.fastslam.backend.CompiledSteps`
+picks the parallel one from :data:`agents.fastslam.backend.PARALLEL_MIN_PARTICLES`
+particles on, when more than one thread is allowed (:func:`agents.fastslam.backend.set_kernel_threads`)
+and numba's TBB threading layer is installed.
+
 The kernels compile once per machine into numba's on-disk cache
 (``__pycache__``). That cache does not notice a change in the functions a
-kernel calls from :mod:`agents.fastslam.kernel_math`: after editing that module,
-delete ``agents/fastslam/__pycache__`` (a fresh install compiles anew).
-
-Motion models are numbered: 0 the bicycle, 1 the unicycle, 2 the Victoria Park
-truck; ``params`` holds (wheelbase L, encoder offset H, laser a, laser b) [m]
-(only L for the bicycle).
+kernel calls from :mod:`agents.fastslam.kernel_math` or :mod:`agents.fastslam.kernel_models`:
+after editing those, delete ``agents/fastslam/__pycache__`` (a fresh install compiles anew).
+Threads: :mod:`agents.fastslam.kernel_threads`; ML association's search window:
+:mod:`agents.fastslam.ml_kernels`.
+Motion models are numbered as in :mod:`agents.fastslam.kernel_models`.
 """
 
 from __future__ import annotations
@@ -38,59 +46,70 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from agents.fastslam.kernel_math import (
-    BICYCLE,
-    TRUCK,
-    UNICYCLE,
     all_finite,
     all_zero,
     batch_sqrt,
-    block_cholesky,
+    cholesky,
+    eigen_sqrt,
     kalman,
     linear_moments,
-    motion,
-    motion_linearised,
     offsets,
     point_cross,
     point_moments,
-    range_bearing,
-    range_bearing_jacobian,
+    pose_mean,
+    sparse_offsets,
+    unit_support,
     wrap,
 )
+from agents.fastslam.kernel_models import (
+    BICYCLE,
+    TRUCK,
+    UNICYCLE,
+    motion,
+    motion_linearised,
+    motion_terms,
+    motion_with,
+    range_bearing,
+    range_bearing_jacobian,
+)
+from agents.fastslam.kernel_threads import PARALLEL_AVAILABLE, chunks, compiled_twice
+from agents.fastslam.ml_kernels import candidate_columns
 
 __all__ = [
     "BICYCLE",
+    "PARALLEL_AVAILABLE",
     "TRUCK",
     "UNICYCLE",
+    "candidate_columns",
     "landmark_init",
     "landmark_update",
+    "landmark_update_parallel",
     "motion_sample",
     "pose_mean",
     "predict_moments",
+    "predict_moments_parallel",
     "proposal_update",
+    "proposal_update_parallel",
 ]
 
 
-@njit(cache=True)
-def predict_moments(poses, covs, control, control_cov, dt, model, params, unit, wm, wc, symmetric, linear,
-                    zero_pose_block):  # fmt: skip
-    """Seed Eqs. 4-5 for every particle: the rule's moments of f([s; u]) over N([s_i; u], blockdiag(P_i, Q')).
+#: How a range of particles takes the square roots of its covariances (agents.gwi.psd_sqrt's batch rule):
+#: by Cholesky (the first try, for every particle), by eigendecomposition (for every particle, once some
+#: matrix had no Cholesky factor), the closed form of a zero pose covariance, or none (the linearisation).
+SQRT_CHOLESKY, SQRT_EIGEN, SQRT_ZERO_POSE, SQRT_NONE = 0, 1, 2, 3
 
-    Returns (poses (N, 3), covs (N, 3, 3), ok); ``ok`` is False when some
-    augmented covariance is not positive definite (the caller then runs numpy),
-    except that with ``zero_pose_block`` (a rule whose point set does not
-    change when the square root's columns are permuted or negated, and a
-    diagonal Q') a pose covariance that is exactly zero is taken as such.
-    """
-    n_particles = poses.shape[0]
+
+@njit(cache=True)
+def _predict_range(lo, hi, poses, covs, control, control_cov, dt, model, params, unit, wm, wc, mode, control_low,
+                   out_poses, out_covs):  # fmt: skip
+    """Particles lo .. hi - 1 of :func:`predict_moments`, with their own scratch arrays (so ranges run at once);
+    False when a covariance has no square root in ``mode`` (Cholesky: the caller takes the eigendecomposition;
+    eigendecomposition: the matrix is indefinite and numpy repairs it)."""
     c_dim = control.shape[0]
     n = 3 + c_dim
-    out_poses = np.empty((n_particles, 3))
-    out_covs = np.empty((n_particles, 3, 3))
-    if not (all_finite(poses) and all_finite(covs) and all_finite(control) and all_finite(control_cov)):
-        return out_poses, out_covs, False
     aug = np.zeros((n, n))
     aug[3:, 3:] = control_cov
     mean = np.empty(n)
@@ -102,53 +121,106 @@ def predict_moments(poses, covs, control, control_cov, dt, model, params, unit, 
     dy = np.empty((p, 3))
     jac = np.empty((3, n))
     cross = np.empty((n, 3))
-    lows = np.zeros((0 if linear else n_particles, n, n))
-    if not linear:
-        for k in range(c_dim):
-            for m in range(c_dim):
-                if k != m and control_cov[k, m] != 0.0:
-                    zero_pose_block = False
-        if zero_pose_block and all_zero(covs):
-            # right after sampling every P_i = 0: numpy's eigendecomposition gives S = [0, +-sqrt(Q')] with
-            # the columns in another order and sign, the same point set for a rule that treats axes alike
-            for i in range(n_particles):
-                for k in range(c_dim):
-                    lows[i, 3 + k, 3 + k] = math.sqrt(control_cov[k, k])
-        elif not block_cholesky(covs, control_cov, lows):
-            augs = np.zeros((n_particles, n, n))
-            for i in range(n_particles):
-                augs[i, :3, :3] = covs[i]
-                augs[i, 3:, 3:] = control_cov
-            if not batch_sqrt(augs, lows):
-                return out_poses, out_covs, False
-    for i in range(n_particles):
+    low = np.zeros((n, n))  # blockdiag(chol(P_i), chol(Q')): the off-diagonal blocks stay zero
+    low[3:, 3:] = control_low
+    columns, counts = unit_support(unit)
+    # each point's control-only motion terms, recomputed only when its control coordinates change (they are
+    # the same for every particle unless the square root mixes the pose and control blocks)
+    point_v = np.full(p, np.nan)
+    point_g = np.full(p, np.nan)
+    terms = np.empty((p, 2))
+    for i in range(lo, hi):
         mean[:3] = poses[i]
         aug[:3, :3] = covs[i]
-        if linear:
+        if mode == SQRT_NONE:
             x, yy, phi = motion_linearised(model, params, mean[0], mean[1], mean[2], control[0], control[1], dt, jac)
             out_poses[i, 0], out_poses[i, 1], out_poses[i, 2] = x, yy, wrap(phi)
             linear_moments(aug, jac, cross, out_covs[i])
             continue
-        offsets(lows[i], unit, mean, points, dev)
+        if mode == SQRT_CHOLESKY:
+            if not cholesky(covs[i], low[:3, :3]):
+                return False
+        elif mode == SQRT_EIGEN:
+            if not eigen_sqrt(aug, low):
+                return False
+        sparse_offsets(low, unit, columns, counts, mean, points, dev)
         for j in range(p):
-            y[j, 0], y[j, 1], y[j, 2] = motion(
-                model, params, points[j, 0], points[j, 1], points[j, 2], points[j, 3], points[j, 4], dt
+            v, g = points[j, 3], points[j, 4]
+            if v != point_v[j] or g != point_g[j]:
+                terms[j, 0], terms[j, 1] = motion_terms(model, params, v, g, dt)
+                point_v[j], point_g[j] = v, g
+            y[j, 0], y[j, 1], y[j, 2] = motion_with(
+                model, params, points[j, 0], points[j, 1], points[j, 2], g, dt, terms[j, 0], terms[j, 1]
             )
         point_moments(y, wm, wc, 2, out_poses[i], dy, out_covs[i])
-    return out_poses, out_covs, True
+    return True
 
 
 @njit(cache=True)
-def proposal_update(poses, pose_covs, means, covs, z, noise, unit, wm, wc, symmetric, linear):
-    """Seed Eqs. 6-8 over the joint [s; mu] (n = 5) for each particle; returns (poses, pose_covs, Eq. 9 log
-    terms, ok)."""
+def _control_square_root(covs, control_cov, linear, zero_pose_block):
+    """(mode, sqrt(Q') (c, c), ok) of a prediction: Cholesky per particle, or the closed form when every pose
+    covariance is zero and the rule allows it (``zero_pose_block``, :func:`predict_moments`)."""
+    c_dim = control_cov.shape[0]
+    control_low = np.zeros((c_dim, c_dim))
+    if linear:
+        return SQRT_NONE, control_low, True
+    diagonal = True
+    for k in range(c_dim):
+        for m in range(c_dim):
+            if k != m and control_cov[k, m] != 0.0:
+                diagonal = False
+    if zero_pose_block and diagonal and all_zero(covs):
+        # right after sampling every P_i = 0: numpy's eigendecomposition gives S = [0, +-sqrt(Q')] with
+        # the columns in another order and sign, the same point set for a rule that treats axes alike
+        for k in range(c_dim):
+            control_low[k, k] = math.sqrt(control_cov[k, k])
+        return SQRT_ZERO_POSE, control_low, True
+    return SQRT_CHOLESKY, control_low, cholesky(control_cov, control_low)
+
+
+def _predict_moments(poses, covs, control, control_cov, dt, model, params, unit, wm, wc, symmetric, linear,
+                     zero_pose_block, threads):  # fmt: skip
+    """Seed Eqs. 4-5 for every particle: the rule's moments of f([s; u]) over N([s_i; u], blockdiag(P_i, Q')).
+
+    Returns (poses (N, 3), covs (N, 3, 3), ok); ``ok`` is False when some
+    augmented covariance is not positive definite (the caller then runs numpy),
+    except that with ``zero_pose_block`` (a rule whose point set does not
+    change when the square root's columns are permuted or negated, and a
+    diagonal Q') a pose covariance that is exactly zero is taken as such.
+    ``threads``: how many of numba's threads the parallel variant splits the particles over.
+    """
     n_particles = poses.shape[0]
-    n = 5
     out_poses = np.empty((n_particles, 3))
     out_covs = np.empty((n_particles, 3, 3))
-    loglik = np.empty(n_particles)
-    if not (all_finite(poses) and all_finite(pose_covs) and all_finite(means) and all_finite(covs)):
-        return out_poses, out_covs, loglik, False
+    if not (all_finite(poses) and all_finite(covs) and all_finite(control) and all_finite(control_cov)):
+        return out_poses, out_covs, False
+    mode, control_low, ok = _control_square_root(covs, control_cov, linear, zero_pose_block)
+    n_ranges, size = chunks(n_particles, threads)
+    done = np.zeros(n_ranges, dtype=np.bool_)
+    if ok:
+        for c in prange(n_ranges):
+            done[c] = _predict_range(c * size, min(n_particles, (c + 1) * size), poses, covs, control, control_cov,
+                                     dt, model, params, unit, wm, wc, mode, control_low, out_poses,
+                                     out_covs)  # fmt: skip
+        if done.all():
+            return out_poses, out_covs, True
+    # some augmented covariance has no Cholesky factor: the batch rule takes every one by eigendecomposition
+    for c in prange(n_ranges):
+        done[c] = _predict_range(c * size, min(n_particles, (c + 1) * size), poses, covs, control, control_cov, dt,
+                                 model, params, unit, wm, wc, SQRT_EIGEN, control_low, out_poses,
+                                 out_covs)  # fmt: skip
+    return out_poses, out_covs, done.all()
+
+
+predict_moments, predict_moments_parallel = compiled_twice(_predict_moments)
+
+
+@njit(cache=True)
+def _proposal_update_range(lo, hi, poses, pose_covs, means, covs, z, noise, unit, wm, wc, symmetric, mode, out_poses,
+                           out_covs, loglik):  # fmt: skip
+    """Particles lo .. hi - 1 of :func:`proposal_update`; False when a joint covariance has no square root in
+    ``mode`` (as :func:`_predict_range`)."""
+    n = 5
     joint = np.zeros((n, n))
     mean = np.empty(n)
     p = unit.shape[0]
@@ -160,44 +232,64 @@ def proposal_update(poses, pose_covs, means, covs, z, noise, unit, wm, wc, symme
     z_cov = np.empty((2, 2))
     cross = np.empty((n, 2))
     jac = np.empty((2, n))
-    lows = np.zeros((0 if linear else n_particles, n, n))
-    if not linear:
-        joints = np.zeros((n_particles, n, n))
-        for i in range(n_particles):
-            joints[i, :3, :3] = pose_covs[i]
-            joints[i, 3:, 3:] = covs[i]
-        if not batch_sqrt(joints, lows):
-            return out_poses, out_covs, loglik, False
-    for i in range(n_particles):
+    low = np.zeros((n, n))
+    columns, counts = unit_support(unit)
+    for i in range(lo, hi):
         mean[:3] = poses[i]
         mean[3:] = means[i]
         joint[:3, :3] = pose_covs[i]
         joint[3:, 3:] = covs[i]
-        if linear:
+        if mode == SQRT_NONE:
             z_mean[0], z_mean[1] = range_bearing(mean[0], mean[1], mean[2], mean[3], mean[4])
             z_mean[1] = wrap(z_mean[1])
             range_bearing_jacobian(mean[0], mean[1], mean[3], mean[4], jac)
             linear_moments(joint, jac, cross, z_cov)
         else:
-            offsets(lows[i], unit, mean, points, dev)
+            if not (cholesky(joint, low) if mode == SQRT_CHOLESKY else eigen_sqrt(joint, low)):
+                return False
+            sparse_offsets(low, unit, columns, counts, mean, points, dev)
             for j in range(p):
                 y[j, 0], y[j, 1] = range_bearing(points[j, 0], points[j, 1], points[j, 2], points[j, 3], points[j, 4])
             point_moments(y, wm, wc, 1, z_mean, dy, z_cov)
             point_cross(points, wm, wc, dev, dy, symmetric, cross)
         loglik[i] = kalman(mean, joint, cross, z_mean, z_cov, z, noise, 3, out_poses[i], out_covs[i])
         out_poses[i, 2] = wrap(out_poses[i, 2])
-    return out_poses, out_covs, loglik, True
+    return True
+
+
+def _proposal_update(poses, pose_covs, means, covs, z, noise, unit, wm, wc, symmetric, linear, threads):
+    """Seed Eqs. 6-8 over the joint [s; mu] (n = 5) for each particle; returns (poses, pose_covs, Eq. 9 log
+    terms, ok). ``threads``: how many of numba's threads the parallel variant splits the particles over."""
+    n_particles = poses.shape[0]
+    out_poses = np.empty((n_particles, 3))
+    out_covs = np.empty((n_particles, 3, 3))
+    loglik = np.empty(n_particles)
+    if not (all_finite(poses) and all_finite(pose_covs) and all_finite(means) and all_finite(covs)):
+        return out_poses, out_covs, loglik, False
+    mode = SQRT_NONE if linear else SQRT_CHOLESKY
+    n_ranges, size = chunks(n_particles, threads)
+    done = np.zeros(n_ranges, dtype=np.bool_)
+    for c in prange(n_ranges):
+        done[c] = _proposal_update_range(c * size, min(n_particles, (c + 1) * size), poses, pose_covs, means, covs,
+                                         z, noise, unit, wm, wc, symmetric, mode, out_poses, out_covs,
+                                         loglik)  # fmt: skip
+    if done.all():
+        return out_poses, out_covs, loglik, True
+    for c in prange(n_ranges):  # the batch rule's eigendecomposition of every joint covariance
+        done[c] = _proposal_update_range(c * size, min(n_particles, (c + 1) * size), poses, pose_covs, means, covs,
+                                         z, noise, unit, wm, wc, symmetric, SQRT_EIGEN, out_poses, out_covs,
+                                         loglik)  # fmt: skip
+    return out_poses, out_covs, loglik, done.all()
+
+
+proposal_update, proposal_update_parallel = compiled_twice(_proposal_update)
 
 
 @njit(cache=True)
-def landmark_update(poses, means, covs, z, noise, unit, wm, wc, symmetric, linear):
-    """Seed Eqs. 10-12 at each particle's pose; returns (means, covs, log N(z; z_hat, P_zz), ok)."""
-    n_particles = poses.shape[0]
-    out_means = np.empty((n_particles, 2))
-    out_covs = np.empty((n_particles, 2, 2))
-    loglik = np.empty(n_particles)
-    if not (all_finite(poses) and all_finite(means) and all_finite(covs)):
-        return out_means, out_covs, loglik, False
+def _landmark_update_range(lo, hi, poses, means, covs, z, noise, unit, wm, wc, symmetric, mode, out_means, out_covs,
+                           loglik):  # fmt: skip
+    """Particles lo .. hi - 1 of :func:`landmark_update`; False when a covariance has no square root in ``mode``
+    (as :func:`_predict_range`)."""
     p = unit.shape[0]
     points = np.empty((p, 2))
     dev = np.empty((p, 2))
@@ -207,13 +299,12 @@ def landmark_update(poses, means, covs, z, noise, unit, wm, wc, symmetric, linea
     z_cov = np.empty((2, 2))
     cross = np.empty((2, 2))
     jac = np.empty((2, 5))
-    lows = np.zeros((0 if linear else n_particles, 2, 2))
-    if not linear and not batch_sqrt(covs, lows):
-        return out_means, out_covs, loglik, False
-    for i in range(n_particles):
+    low = np.zeros((2, 2))
+    columns, counts = unit_support(unit)
+    for i in range(lo, hi):
         x, yy, phi = poses[i, 0], poses[i, 1], poses[i, 2]
         mean, sigma = means[i], covs[i]
-        if linear:
+        if mode == SQRT_NONE:
             z_mean[0], z_mean[1] = range_bearing(x, yy, phi, mean[0], mean[1])
             z_mean[1] = wrap(z_mean[1])
             range_bearing_jacobian(x, yy, mean[0], mean[1], jac)
@@ -226,13 +317,41 @@ def landmark_update(poses, means, covs, z, noise, unit, wm, wc, symmetric, linea
             sym = 0.5 * (z_cov[0, 1] + z_cov[1, 0])
             z_cov[0, 1] = z_cov[1, 0] = sym
         else:
-            offsets(lows[i], unit, mean, points, dev)
+            if not (cholesky(sigma, low) if mode == SQRT_CHOLESKY else eigen_sqrt(sigma, low)):
+                return False
+            sparse_offsets(low, unit, columns, counts, mean, points, dev)
             for j in range(p):
                 y[j, 0], y[j, 1] = range_bearing(x, yy, phi, points[j, 0], points[j, 1])
             point_moments(y, wm, wc, 1, z_mean, dy, z_cov)
             point_cross(points, wm, wc, dev, dy, symmetric, cross)
         loglik[i] = kalman(mean, sigma, cross, z_mean, z_cov, z, noise, 2, out_means[i], out_covs[i])
-    return out_means, out_covs, loglik, True
+    return True
+
+
+def _landmark_update(poses, means, covs, z, noise, unit, wm, wc, symmetric, linear, threads):
+    """Seed Eqs. 10-12 at each particle's pose; returns (means, covs, log N(z; z_hat, P_zz), ok).
+    ``threads``: how many of numba's threads the parallel variant splits the particles over."""
+    n_particles = poses.shape[0]
+    out_means = np.empty((n_particles, 2))
+    out_covs = np.empty((n_particles, 2, 2))
+    loglik = np.empty(n_particles)
+    if not (all_finite(poses) and all_finite(means) and all_finite(covs)):
+        return out_means, out_covs, loglik, False
+    mode = SQRT_NONE if linear else SQRT_CHOLESKY
+    n_ranges, size = chunks(n_particles, threads)
+    done = np.zeros(n_ranges, dtype=np.bool_)
+    for c in prange(n_ranges):
+        done[c] = _landmark_update_range(c * size, min(n_particles, (c + 1) * size), poses, means, covs, z, noise,
+                                         unit, wm, wc, symmetric, mode, out_means, out_covs, loglik)  # fmt: skip
+    if done.all():
+        return out_means, out_covs, loglik, True
+    for c in prange(n_ranges):  # the batch rule's eigendecomposition of every covariance
+        done[c] = _landmark_update_range(c * size, min(n_particles, (c + 1) * size), poses, means, covs, z, noise,
+                                         unit, wm, wc, symmetric, SQRT_EIGEN, out_means, out_covs, loglik)  # fmt: skip
+    return out_means, out_covs, loglik, done.all()
+
+
+landmark_update, landmark_update_parallel = compiled_twice(_landmark_update)
 
 
 @njit(cache=True)
@@ -289,19 +408,4 @@ def motion_sample(poses, normals, control_sqrt, scale, control, dt, model, param
         v = control[0] + scale * (w0 * control_sqrt[0, 0] + w1 * control_sqrt[0, 1])
         g = control[1] + scale * (w0 * control_sqrt[1, 0] + w1 * control_sqrt[1, 1])
         out[i, 0], out[i, 1], out[i, 2] = motion(model, params, poses[i, 0], poses[i, 1], poses[i, 2], v, g, dt)
-    return out
-
-
-@njit(cache=True)
-def pose_mean(poses, weights):
-    """Weighted mean pose (3,): (x, y) and the circular mean heading."""
-    x = y = s = c = 0.0
-    for i in range(poses.shape[0]):
-        w = weights[i]
-        x += w * poses[i, 0]
-        y += w * poses[i, 1]
-        s += w * math.sin(poses[i, 2])
-        c += w * math.cos(poses[i, 2])
-    out = np.empty(3)
-    out[0], out[1], out[2] = x, y, math.atan2(s, c)
     return out

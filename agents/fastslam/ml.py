@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -14,6 +14,9 @@ from agents.fastslam.existence import ExistenceCounters
 from agents.fastslam.particles import ParticleSet
 from agents.gwi.gaussian import LOG_2PI, loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 from agents.models import RangeBearingModel
+
+if TYPE_CHECKING:
+    from agents.fastslam.backend import CompiledSteps
 
 __all__ = ["Choice", "MaximumLikelihoodAssociation"]
 
@@ -72,17 +75,23 @@ class MaximumLikelihoodAssociation:
     name = "ml"
     supports_exact_weight = False
 
+    #: the compiled kernels of the filter (None: numpy); set by :meth:`from_settings`
+    compiled: CompiledSteps | None = None
+
     @classmethod
     def from_settings(
-        cls, settings: Any, model: RangeBearingModel, keeps_pose_covariance: bool
+        cls, settings: Any, model: RangeBearingModel, keeps_pose_covariance: bool, compiled: CompiledSteps | None = None
     ) -> MaximumLikelihoodAssociation:
-        """The gates, existence counters and (with a pose covariance to form it from) the revisit drift."""
+        """The gates, existence counters and (with a pose covariance to form it from) the revisit drift;
+        ``compiled`` runs the search window's kernel (:mod:`agents.fastslam.backend`)."""
         drift = RevisitDrift(settings.max_revisit_drift) if settings.revisit_drift and keeps_pose_covariance else None
         existence = ExistenceCounters(model, settings.sensor_range, settings.field_of_view, settings.keep_after)
         noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction)
-        return cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
+        made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
                    settings.report_after)  # fmt: skip
+        made.compiled = compiled
+        return made
 
     def __init__(
         self,
@@ -192,13 +201,21 @@ class MaximumLikelihoodAssociation:
         association cost independent of the map's size.
         """
         world = self.model.inverse(z, ps.poses)  # (N, 2)
+        r_cov = self.measurement_noise_cov
+        if self.compiled is not None:  # the same window, computed in place (agents.fastslam.kernels)
+            drift = self.drift
+            window = None if drift is None else drift.spread_window(ps, cols, self.scan)
+            base = r_cov[0, 0] + z[0] ** 2 * r_cov[1, 1]
+            max_drift_sq = 0.0 if drift is None else drift.max_drift**2
+            limit = 4.0 * self.gate_new
+            return cols[self.compiled.candidate_columns(world, ps, cols, base, z[0] ** 2, limit, window, max_drift_sq)]
         mu = ps.landmark_means[:, cols]
         d2 = np.sum((mu - world[:, None, :]) ** 2, axis=-1)
-        r_cov = self.measurement_noise_cov
         spread = r_cov[0, 0] + z[0] ** 2 * r_cov[1, 1]
-        spread = spread + np.trace(ps.landmark_covs[:, cols], axis1=-2, axis2=-1)
+        # the traces as the sums of the two diagonal entries (what np.trace adds, without gathering the matrices)
+        spread = spread + (ps.landmark_covs[:, cols, 0, 0] + ps.landmark_covs[:, cols, 1, 1])
         pose_covs = ps.pose_covs
-        spread = spread + (np.trace(pose_covs[:, :2, :2], axis1=-2, axis2=-1) + z[0] ** 2 * pose_covs[:, 2, 2])[:, None]
+        spread = spread + ((pose_covs[:, 0, 0] + pose_covs[:, 1, 1]) + z[0] ** 2 * pose_covs[:, 2, 2])[:, None]
         if self.drift is not None:
             spread = spread + self.drift.spread(ps, cols, z[0], self.scan)
         near = ps.exists[:, cols] & (d2 < 4.0 * self.gate_new * spread)

@@ -115,6 +115,91 @@ def test_landmark_kernels_equal_numpy(rule_name):
     np.testing.assert_allclose(other.landmark_covs, ps.landmark_covs, rtol=0, atol=1e-12)
 
 
+@pytest.fixture
+def two_threads():
+    """The kernels of this thread on two threads (when numba's TBB layer is installed), one after the test."""
+    if backend_module.set_kernel_threads(2) < 2 or backend_module.kernel_threads() < 2:
+        pytest.skip("needs numba's TBB threading layer and two threads")
+    yield
+    backend_module.set_kernel_threads(1)
+
+
+def test_the_tbb_layer_loads_where_the_numba_extra_installed_it():
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    from agents.fastslam import kernels
+
+    try:
+        distribution("tbb")
+    except PackageNotFoundError:
+        pytest.skip("tbb is not installed")
+    assert kernels.PARALLEL_AVAILABLE  # found in <prefix>/lib, where the loader does not look in a venv
+
+
+@pytest.mark.parametrize("rule_name", sorted(RULES))
+@pytest.mark.parametrize("pose_cov", ["full", "zero", "rank2"])
+def test_parallel_kernels_give_the_numpy_numbers_with_the_serial_kernels_bits(rule_name, pose_cov, two_threads,
+                                                                              monkeypatch):  # fmt: skip
+    """From PARALLEL_MIN_PARTICLES on, the three heavy kernels split the particles over threads: the same bits as
+    one thread (each particle's arithmetic is the same), the numpy reference's numbers, and the batch rule of the
+    square root over all particles (a rank-2 pose covariance anywhere sends every particle to the eigenbasis)."""
+    from agents.fastslam import kernels
+
+    calls: list[str] = []
+    for name in ("predict_moments_parallel", "proposal_update_parallel", "landmark_update_parallel"):
+        original = getattr(kernels, name)
+        monkeypatch.setattr(kernels, name, lambda *a, _f=original, _n=name: calls.append(_n) or _f(*a))
+    rule = RULES[rule_name]
+    plan = Plan(rule, rule, rule, rule)
+    n = backend_module.PARALLEL_MIN_PARTICLES + 44
+    ps = random_particles(np.random.default_rng(4), n=n, pose_cov=pose_cov)
+    if pose_cov == "rank2":
+        ps.pose_covs[: n // 2] += 1e-3 * np.eye(3)  # half of them have a Cholesky factor, half do not
+    rows, slots, z = np.arange(n), np.arange(n) % 4, np.array([3.5, -0.4])
+    runs = []
+    for threads in (1, 2, 2):
+        backend_module.set_kernel_threads(threads)
+        numpy_run = threads == 2 and len(runs) == 2
+        compiled = None if numpy_run else CompiledSteps(plan, BicycleModel(2.5), RangeBearingModel())
+        step = GWIProposal(SlotTransforms(plan), BicycleModel(2.5), RangeBearingModel(), Q, R, 0.025, compiled=compiled)
+        mine = copy.deepcopy(ps)
+        step.predict(mine, np.array([2.0, 0.2]), 0.05, np.random.default_rng(0))
+        log_terms = step.update(mine, rows, slots, z)
+        args = (SlotTransforms(plan), RangeBearingModel(), R, rows, slots, z)
+        lm = update_landmarks(mine, *args, None if numpy_run else step.compiled)
+        runs.append((mine.poses, mine.pose_covs, log_terms, lm, mine.landmark_means, mine.landmark_covs))
+    one, two, reference = runs
+    for a, b, c in zip(one, two, reference, strict=True):
+        np.testing.assert_array_equal(b, a)
+        np.testing.assert_allclose(b, c, rtol=1e-9, atol=1e-9)  # the lockstep tolerance
+    assert set(calls) == {"predict_moments_parallel", "proposal_update_parallel", "landmark_update_parallel"}
+
+
+def test_below_the_threshold_or_on_one_thread_the_kernels_run_serially(two_threads):
+    compiled = CompiledSteps(Plan(*[CubatureRule()] * 4), BicycleModel(2.5), RangeBearingModel())
+    few, many = np.zeros((backend_module.PARALLEL_MIN_PARTICLES - 1, 3)), np.zeros((1000, 3))
+    assert compiled._threads(few) == 1 and compiled._threads(many) == 2
+    backend_module.set_kernel_threads(1)
+    assert compiled._threads(many) == 1
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])
+def test_set_kernel_threads_refuses_what_is_not_a_count(threads):
+    with pytest.raises(ValueError, match="threads must be an integer >= 1"):
+        backend_module.set_kernel_threads(threads)
+
+
+@pytest.mark.slow
+def test_a_loop_on_two_threads_is_the_loop_on_one(paper41_log, two_threads):
+    runs = []
+    for threads in (1, 2):
+        backend_module.set_kernel_threads(threads)
+        est = agents.make("hybrid", paper41_log, n_particles=backend_module.PARALLEL_MIN_PARTICLES, seed=5)
+        runs.append((record(est, paper41_log).path, est.particles.poses, est.particles.landmark_means))
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(b, a)
+
+
 def test_motion_sampling_kernel_equals_numpy():
     model = MODELS["truck"]
     compiled = CompiledSteps(Plan(None, None, Linearization(), Linearization()), model, RangeBearingModel())

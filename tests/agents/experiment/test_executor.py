@@ -204,3 +204,26 @@ def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, m
         list(LocalProcesses(jobs=1).run(TaskKind(_sleep_task, None), None, tmp_path, [("low", 0)]))
     time.sleep(0.2)
     assert len(started) == 1 and not _alive(started[0])
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_each_local_worker_gets_its_share_of_the_cores_for_the_kernels(tmp_path, tiny_scenario, jobs):
+    import numba
+
+    from agents.experiment import executor
+    from agents.experiment.executor import LocalProcesses
+    from agents.experiment.store import TaskKind
+    from agents.experiment.sweep import SWEEP_TASKS, SweepSpec, compute_sweep_task
+    from agents.fastslam import kernels
+    from agents.fastslam.backend import kernel_threads
+
+    def recording_threads(spec, group, index):
+        (tmp_path / f"threads_{index}").write_text(str(kernel_threads()))
+        return compute_sweep_task(spec, group, index)
+
+    spec = SweepSpec(plans=("LLLL",), scenarios=(tiny_scenario,), noise=("low",), particles=(5,), runs=2)
+    kind = TaskKind(recording_threads, SWEEP_TASKS.failure)
+    list(LocalProcesses(jobs=jobs).run(kind, spec, tmp_path / "out", spec.tasks()))
+    seen = {int((tmp_path / f"threads_{i}").read_text()) for i in range(2)}
+    cap = numba.config.NUMBA_NUM_THREADS if kernels.PARALLEL_AVAILABLE else 1  # numba's own limit
+    assert seen == {min(max(1, executor._cores() // jobs), cap)}

@@ -271,3 +271,109 @@ def test_particle_curves_give_one_point_per_count_and_the_reference_as_a_level(t
     assert len(levels) == 1 and np.allclose(levels[0].get_ydata(), 0.4)
     assert ax.get_xscale() == ax.get_yscale() == "log"
     assert "## Error against particle count" in (tmp_path / "report.md").read_text()
+
+
+# ------------------------------------------------------------------ datasets as an axis
+def test_dataset_entries_become_cells_one_per_utias_robot(utias_excerpt, victoria_excerpt):
+    spec = SweepSpec.from_mapping({
+        "plans": ["fastslam2"],
+        "datasets": [f"utias:{utias_excerpt}", {"dataset": "victoria", "path": str(victoria_excerpt), "max_range": 15}],
+        "dataset_noise": ["dataset", "sigma_r=0.3"],
+        "association": ["ml"],
+        "runs": 2,
+    })  # fmt: skip
+    cells = spec.cells()
+    assert spec.scenarios == ()  # datasets alone: no simulated scenario
+    assert [c.scenario for c in cells[::2]] == [f"utias:{utias_excerpt.name}:r{r}" for r in range(1, 6)] + [
+        "victoria:vp"
+    ]
+    assert [c.noise for c in cells[:2]] == ["dataset", "sigma_r=0.3"]
+    assert [c.path_metric for c in cells[-2:]] == ["ate_m", "ate_m"] and cells[0].path_metric == "position_error_mean"
+    assert len(spec.tasks()) == 12 * 2
+    assert spec.datasets[1].max_range == 15
+    both = SweepSpec(plans=("fastslam2",), scenarios=("paper41",), noise=("low",), datasets=spec.datasets[:1])
+    assert len(both.cells()) == 1 + 5
+
+
+def test_dataset_noise_sets_the_given_fields_over_the_datasets_own(utias_excerpt):
+    from slam_env.datasets import UTIAS_NOISE
+
+    spec = SweepSpec(plans=("fastslam2",), datasets=({"dataset": "utias", "path": str(utias_excerpt), "robots": [1]},),
+                     dataset_noise=("dataset", "sigma_r=0.3,sigma_b=0.02"))  # fmt: skip
+    own, given = (c.load(0).config.noise for c in spec.cells())
+    assert own == UTIAS_NOISE
+    assert (given.sigma_r, given.sigma_b, given.sigma_v, given.sigma_g) == (0.3, 0.02, UTIAS_NOISE.sigma_v,
+                                                                            UTIAS_NOISE.sigma_g)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"datasets": ["kitti:/tmp"]}, "dataset must be one of"),
+        ({"datasets": ["utias"]}, "is 'utias:PATH'"),
+        ({"datasets": ["utias:/no/such/folder"]}, "does not exist"),
+        ({"datasets": [{"dataset": "utias", "path": ".", "sensor": 1}]}, "unknown \\['sensor'\\]"),
+        ({"datasets": [{"dataset": "utias", "path": ".", "robots": [6]}]}, "robots \\[6\\] do not exist"),
+        ({"datasets": ["victoria:."], "association": ["known"]}, "victoria has no landmark ids"),
+        ({"datasets": ["utias:."], "dataset_noise": ["low"]}, "presets describe the simulator"),
+        ({"datasets": ["utias:."], "dataset_noise": ["sigma_q=1"]}, "unknown field"),
+        ({"scenarios": [], "datasets": []}, "at least one scenario or dataset"),
+    ],
+)
+def test_bad_dataset_entries_are_refused(data, message):
+    with pytest.raises(ValueError, match=message):
+        SweepSpec.from_mapping({"plans": ["fastslam2"], **data})
+
+
+def test_dataset_options_enter_the_identity_only_when_given(utias_excerpt):
+    from agents.experiment.spec import DatasetLogs
+
+    plain = DatasetLogs("utias", str(utias_excerpt))
+    assert set(plain.identity()) == {"logs", "dataset", "folder", "robots"}  # as before the options entered it
+    assert DatasetLogs("utias", str(utias_excerpt), duration=0.5).identity()["duration"] == 0.5
+    assert SweepSpec(plans=("fastslam2",)).identity().keys() == SweepSpec(plans=("LLLL",)).identity().keys()
+    with_data = SweepSpec(plans=("fastslam2",), datasets=(f"utias:{utias_excerpt}",))
+    shorter = SweepSpec(plans=("fastslam2",), datasets=({"dataset": "utias", "path": str(utias_excerpt),
+                                                         "duration": 0.5},))  # fmt: skip
+    assert with_data.identity()["datasets"] != shorter.identity()["datasets"]
+
+
+def test_a_dataset_sweep_replays_each_seed_with_its_estimator_seed(tmp_path, utias_excerpt, victoria_excerpt):
+    from agents.experiment.plugins import resolve_agent
+    from agents.experiment.spec import estimator_seed
+    from agents.experiment.sweep_report import write_sweep_outputs
+    from agents.replay import replay
+
+    spec = SweepSpec(plans=("fastslam2", "CCUU"), association=("ml",), particles=(10,), runs=2,
+                     datasets=({"dataset": "utias", "path": str(utias_excerpt), "robots": [1]},
+                               f"victoria:{victoria_excerpt}"))  # fmt: skip
+    records = run_tasks(SWEEP_TASKS, spec, tmp_path / "out", LocalProcesses(1), progress=False)
+    assert all(e["status"] == "ok" for r in records for e in r.agents) and len(records) == 4
+    victoria = spec.cells()[1]
+    for rec in records:
+        cell = spec.cell(rec.group)
+        for e in rec.agents:  # each equals a replay built by hand with the task's estimator seed
+            by_hand = replay(resolve_agent(e["agent"])(cell.load(rec.index), 10, estimator_seed(rec.index, 0),
+                                                       "ml", {}), cell.load(rec.index))  # fmt: skip
+            assert e["metrics"][cell.path_metric] == by_hand.metrics()[cell.path_metric]
+    a, b = victoria.load(0), victoria.load(1)  # a real log has one realisation: every seed replays it
+    assert np.array_equal(a.times, b.times) and np.array_equal(a.scan_ranges, b.scan_ranges, equal_nan=True)
+    summary = write_sweep_outputs(spec, records, tmp_path / "out")
+    strict = json.loads((tmp_path / "out" / "summary.json").read_text(), parse_constant=lambda c: 1 / 0)
+    victoria_rows = [r for r in strict["plans"] if r["scenario"] == victoria.scenario and r["metric"] ==
+                     "position_error_mean"]  # fmt: skip
+    assert len(victoria_rows) == 2 and all(r["runs"] == 2 and r["mean"] > 0 for r in victoria_rows)
+    assert len(summary["plans"]) == 4 and "victoria:vp" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_slam_sweep_flags_name_datasets_and_replace_the_files_scenarios_only_when_given(tmp_path, utias_excerpt):
+    from agents.experiment.sweep_cli import build_parser, spec_from_arguments
+
+    spec_file = tmp_path / "s.toml"
+    spec_file.write_text('plans = ["fastslam2"]\nassociation = ["ml"]\nruns = 3\n')
+    parser = build_parser()
+    only_data = spec_from_arguments(parser.parse_args([str(spec_file), "--datasets", f"utias:{utias_excerpt}"]))
+    assert only_data.scenarios == () and len(only_data.cells()) == 5 and only_data.runs == 3
+    flags = ["--datasets", f"utias:{utias_excerpt}", "--scenarios", "paper41", "--dataset-noise", "sigma_r=0.2"]
+    both = spec_from_arguments(parser.parse_args([str(spec_file), *flags]))
+    assert both.scenarios == ("paper41",) and both.dataset_noise == ("sigma_r=0.2",) and len(both.cells()) == 2 + 5

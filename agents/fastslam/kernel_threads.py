@@ -1,0 +1,80 @@
+"""Threads for the compiled kernels: numba's TBB layer, a kernel compiled serial and parallel, particle ranges.
+
+The heavy kernels of :mod:`agents.fastslam.kernels` split their particles into
+ranges (:func:`chunks`) and run them on numba's threads. They use the TBB
+threading layer only: it is both thread-safe (Dask runs tasks in threads) and
+fork-safe (the local executor forks workers after the parent ran kernels),
+where GNU OpenMP is not fork-safe and numba's workqueue not thread-safe.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib
+import os
+import sys
+import types
+from pathlib import Path
+
+import numba
+from numba import njit
+
+__all__ = ["PARALLEL_AVAILABLE", "RANGES_PER_THREAD", "chunks", "compiled_twice"]
+
+
+def _load_tbb() -> bool:
+    """True when numba's TBB threading layer loads: the one layer that is both thread-safe (Dask runs tasks in
+    threads) and fork-safe (the local executor forks workers after the parent ran kernels); GNU OpenMP is not
+    fork-safe and the workqueue layer not thread-safe. pip's ``tbb`` wheel puts the library in ``<prefix>/lib``,
+    which the loader does not search in a virtual environment (numba issue #6108), so it is loaded from there."""
+    try:
+        importlib.import_module("numba.np.ufunc.tbbpool")
+    except ImportError:
+        libraries = [Path(sys.prefix) / "lib" / name for name in ("libtbb.so.12", "libtbb.12.dylib")]
+        library = next((path for path in libraries if path.exists()), None)
+        if library is None:
+            return False
+        try:
+            ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+            importlib.import_module("numba.np.ufunc.tbbpool")
+        except (OSError, ImportError):
+            return False
+    if "NUMBA_THREADING_LAYER" not in os.environ:  # the user's own choice wins
+        numba.config.THREADING_LAYER = "tbb"
+    return True
+
+
+#: True when the ``*_parallel`` kernels may run: numba's TBB threading layer is installed (the ``numba`` extra).
+PARALLEL_AVAILABLE = _load_tbb()
+
+#: Ranges per thread in the parallel kernels: more than one, so a thread that the OS holds back
+#: (other processes on the cores) leaves its share to the others.
+RANGES_PER_THREAD = 4
+
+
+def compiled_twice(driver):
+    """``driver`` compiled as written (its ``prange`` runs as ``range``) and with its ``prange`` loops parallel.
+
+    Only the ``prange`` loops: numba would otherwise also turn every array expression and slice assignment
+    into a parallel region of its own, and one such region per particle (a serial loop around a slice
+    assignment) costs more than the whole kernel. numba names a function's on-disk cache by its qualified
+    name, so each variant is compiled from a copy of the function under its own name (two dispatchers of
+    one function would read each other's cache)."""
+    name = driver.__name__.removeprefix("_")
+    only_prange = dict.fromkeys(("comprehension", "reduction", "inplace_binop", "setitem", "numpy", "stencil",
+                                 "fusion"), False)  # fmt: skip
+    variants = []
+    for suffix, parallel in (("", False), ("_parallel", {**only_prange, "prange": True})):
+        copy = types.FunctionType(driver.__code__, driver.__globals__, name + suffix, driver.__defaults__)
+        copy.__qualname__ = copy.__name__ = name + suffix
+        copy.__doc__ = driver.__doc__
+        variants.append(njit(cache=True, parallel=parallel)(copy))
+    return variants[0], variants[1]
+
+
+@njit(cache=True)
+def chunks(n_particles, threads):
+    """(number of particle ranges, particles per range) for ``threads`` threads (numba's, in the caller's thread:
+    asked for by the caller, as a kernel that asks numba itself could not be cached)."""
+    chunks = max(1, min(n_particles, RANGES_PER_THREAD * threads))
+    return chunks, (n_particles + chunks - 1) // chunks
