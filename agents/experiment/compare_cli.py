@@ -18,6 +18,7 @@ from agents.experiment.options import (
     add_estimator_arguments,
     add_executor_arguments,
     add_log_arguments,
+    add_store_arguments,
     agent_names,
     executor_from_arguments,
     spec_from_arguments,
@@ -49,11 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--animate", action="store_true", help="also write a GIF of the first run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_executor_arguments(parser)
-    parser.add_argument(
-        "--force-resume",
-        action="store_true",
-        help="take over an --out folder whose config.json is unreadable or differs (foreign run files are recomputed)",
-    )
+    add_store_arguments(parser)
     return parser
 
 
@@ -87,7 +84,12 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     records = run_stoppable(  # SIGTERM stops the experiment as Ctrl-C does
         parser,
         lambda: run_experiment(
-            spec, args.out, progress=not args.no_progress, force_resume=args.force_resume, executor=executor
+            spec,
+            args.out,
+            progress=not args.no_progress,
+            force_resume=args.force_resume,
+            executor=executor,
+            retry_failed=args.retry_failed,
         ),
     )
     if records is None:

@@ -114,6 +114,16 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dask without --scheduler: worker processes of the LocalCluster (all cores)")  # fmt: skip
 
 
+def add_store_arguments(parser: argparse.ArgumentParser) -> None:
+    """What a resumed experiment does with the run store's folder (:mod:`agents.experiment.store`)."""
+    parser.add_argument("--force-resume", action="store_true",
+                        help="take over an --out folder whose config.json is unreadable or differs (foreign run "
+                             "files are recomputed)")  # fmt: skip
+    parser.add_argument("--retry-failed", action="store_true",
+                        help="compute again the finished tasks with a failed run (their files are kept in "
+                             "OUT/runs/.failed/)")  # fmt: skip
+
+
 def executor_from_arguments(args: argparse.Namespace) -> Executor:
     """The executor the options of :func:`add_executor_arguments` ask for.
 

@@ -31,6 +31,7 @@ from agents.experiment.store import (
     pending_tasks,
     quarantine_damaged,
     remove_stale_temporaries,
+    set_aside_failed,
     store_result,
 )
 from agents.fastslam.backend import warm_up
@@ -154,6 +155,7 @@ def run_experiment(
     force_resume: bool = False,
     run_timeout: float = DEFAULT_RUN_TIMEOUT_S,
     executor: Executor | None = None,
+    retry_failed: bool = False,
 ) -> list[TaskRecord]:
     """Run the missing tasks of ``spec`` into ``out`` and return every finished task.
 
@@ -176,6 +178,9 @@ def run_experiment(
     executor : Executor, optional
         Where the tasks run; default ``LocalProcesses(jobs, run_timeout)``
         (:class:`agents.experiment.executor.DaskExecutor` runs them on a Dask cluster).
+    retry_failed : bool
+        Compute again the finished tasks with a failed agent (their files are kept in
+        ``<out>/runs/.failed/``).
 
     Raises
     ------
@@ -188,7 +193,7 @@ def run_experiment(
         resolve_agent(name)  # fail before any work
     executor = executor or LocalProcesses(jobs, run_timeout)
     return run_tasks(COMPARISON_TASKS, spec, out, executor, progress=progress, on_finished=on_finished,
-                     force_resume=force_resume, label="slam-compare")  # fmt: skip
+                     force_resume=force_resume, label="slam-compare", retry_failed=retry_failed)  # fmt: skip
 
 
 def run_tasks(
@@ -201,16 +206,20 @@ def run_tasks(
     on_finished: Callable[[Path], None] | None = None,
     force_resume: bool = False,
     label: str = "tasks",
+    retry_failed: bool = False,
 ) -> list[TaskRecord]:
     """Run the missing tasks of any stored experiment (a comparison, a sweep) and return every finished one.
 
     The folder is checked and claimed, stale temporaries removed, damaged or foreign task files
-    quarantined; then only the tasks without a file are computed, each stored as it finishes.
+    quarantined (and, with ``retry_failed``, the tasks with a failed agent set aside); then only the
+    tasks without a file are computed, each stored as it finishes.
     """
     out = Path(out)
     check_output_folder(spec, out, force_resume=force_resume)
     remove_stale_temporaries(out)
     quarantine_damaged(spec, out)  # damaged or foreign run files are named, moved aside and computed again
+    if retry_failed:
+        set_aside_failed(spec, out)
     todo = pending_tasks(spec, out)
     bar = _progress(len(todo), progress, label)
     try:

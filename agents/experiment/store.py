@@ -233,6 +233,22 @@ def quarantine_damaged(spec: StoredExperiment, out: Path) -> list[tuple[Path, st
     return moved
 
 
+def set_aside_failed(spec: StoredExperiment, out: Path) -> list[Path]:
+    """Move the run file of every task with a failed agent to ``<out>/runs/.failed/`` (kept, not deleted), so
+    that the task is computed again; returns where they went. A run that failed for a reason since fixed (a
+    plug-in's bug, a timeout, a killed worker) is otherwise final in a resumed experiment."""
+    moved = []
+    for group, index in spec.tasks():
+        path = task_path(out, group, index)
+        if not path.exists() or all(entry["status"] == "ok" for entry in read_task(path, spec).agents):
+            continue
+        target = Path(out) / "runs" / ".failed" / f"{group}_{path.stem}.{time.strftime('%Y%m%d-%H%M%S')}.npz"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, target)
+        moved.append(target)
+    return moved
+
+
 def check_output_folder(spec: StoredExperiment, out: Path, *, force_resume: bool = False) -> None:
     """Refuse an output folder that holds another experiment or cannot be written; record this one's identity.
 

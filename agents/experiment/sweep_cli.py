@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.experiment.errors import run_command, run_stoppable
-from agents.experiment.options import add_executor_arguments, executor_from_arguments
+from agents.experiment.options import add_executor_arguments, add_store_arguments, executor_from_arguments
 from agents.experiment.runner import run_tasks
 from agents.experiment.sweep import SWEEP_TASKS, SweepSpec, read_sweep_file
 
@@ -45,8 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=Path("results_sweep"), help="output folder (results_sweep/)")
     add_executor_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--force-resume", action="store_true",
-                        help="take over an --out folder whose config.json is unreadable or differs")  # fmt: skip
+    add_store_arguments(parser)
     return parser
 
 
@@ -73,7 +72,7 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser,
         lambda: run_tasks(
             SWEEP_TASKS, spec, args.out, executor, progress=not args.no_progress, force_resume=args.force_resume,
-            label="slam-sweep",
+            label="slam-sweep", retry_failed=args.retry_failed,
         ),
     )  # fmt: skip
     if records is None:

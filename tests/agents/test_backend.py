@@ -297,3 +297,39 @@ def test_whole_loop_in_lockstep(preset, association, paper41_log, hidden_log):
     np.testing.assert_array_equal(ps_b.exists, ps_a.exists)
     np.testing.assert_allclose(ps_b.landmark_means[ps_a.exists], ps_a.landmark_means[ps_a.exists], rtol=0, atol=1e-9)
     assert [len(ids) for _, ids, _ in trace_b.scan_maps] == [len(ids) for _, ids, _ in trace_a.scan_maps]
+
+
+@pytest.mark.parametrize("with_drift", [False, True])
+def test_the_compiled_search_window_is_the_numpy_one(with_drift):
+    """ML association's candidate columns from the kernel equal numpy's, landmark by landmark, with the revisit
+    drift's capped spread and without; the window decides what the gates see, so it must not move."""
+    from agents.fastslam.drift import RevisitDrift
+    from agents.fastslam.existence import ExistenceCounters
+    from agents.fastslam.ml import MaximumLikelihoodAssociation
+
+    rng = np.random.default_rng(7)
+    n, capacity = 60, 40
+    ps = ParticleSet.start(n, np.zeros(3), capacity)
+    ps.poses = rng.normal(0.0, [1.0, 1.0, 0.2], size=(n, 3))
+    a = rng.normal(size=(n, 3, 3)) * 0.03
+    ps.pose_covs = a @ np.swapaxes(a, -1, -2)
+    # one map shared by the particles, up to their own small errors
+    ps.landmark_means = rng.uniform(-25.0, 25.0, size=(1, capacity, 2)) + rng.normal(0.0, 0.3, size=(n, capacity, 2))
+    b = rng.normal(size=(n, capacity, 2, 2)) * rng.uniform(0.05, 1.0, size=(1, capacity, 1, 1))
+    ps.landmark_covs = b @ np.swapaxes(b, -1, -2)
+    ps.exists = rng.random((n, capacity)) < 0.7
+    drift = RevisitDrift(max_drift=1.0) if with_drift else None
+    if drift is not None:  # some windows above the cap, some below
+        for scan in range(1, 30):
+            drift.record(ps, ps.pose_covs * rng.uniform(0.0, 2.0), scan)
+        ps.last_seen = rng.integers(0, 30, size=(n, capacity)).astype(np.int32)
+    found = []
+    for compiled in (None, CompiledSteps(Plan(*[CubatureRule()] * 4), BicycleModel(2.5), RangeBearingModel())):
+        existence = ExistenceCounters(RangeBearingModel(), 20.0, np.pi)
+        ml = MaximumLikelihoodAssociation(RangeBearingModel(), R, 5.99, 9.21, existence, drift)
+        ml.compiled, ml.scan = compiled, 30
+        cols = np.flatnonzero(ps.exists.any(axis=0))
+        found.append([ml._candidate_columns(ps, np.array([r, t]), cols) for r in (2.0, 6.0, 12.0) for t in (-1, 0, 1)])
+    for numpy_cols, kernel_cols in zip(*found, strict=True):
+        np.testing.assert_array_equal(kernel_cols, numpy_cols)
+    assert 0 < sum(len(c) for c in found[0]) < 9 * capacity  # some landmarks in the window, not all

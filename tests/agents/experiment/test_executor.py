@@ -227,3 +227,38 @@ def test_each_local_worker_gets_its_share_of_the_cores_for_the_kernels(tmp_path,
     seen = {int((tmp_path / f"threads_{i}").read_text()) for i in range(2)}
     cap = numba.config.NUMBA_NUM_THREADS if kernels.PARALLEL_AVAILABLE else 1  # numba's own limit
     assert seen == {min(max(1, executor._cores() // jobs), cap)}
+
+
+FLAKY = """
+from pathlib import Path
+
+from agents import DeadReckoning
+from agents.models import motion_model_for
+
+
+class Flaky(DeadReckoning):
+    '''Fails while a file named 'broken' lies beside this module (a bug since fixed).'''
+
+    def __init__(self, log):
+        super().__init__(motion_model_for(log.metadata, log.config.wheelbase), log.config.dt)
+
+    def observe(self, obs):
+        if (Path(__file__).parent / "broken").exists():
+            raise RuntimeError("broken")
+        super().observe(obs)
+"""
+
+
+def test_retry_failed_computes_only_the_failed_tasks_again_and_keeps_their_old_files(tmp_path, tiny_scenario):
+    (tmp_path / "flaky.py").write_text(FLAKY)
+    (tmp_path / "broken").write_text("")
+    out, agent = tmp_path / "out", f"{tmp_path / 'flaky.py'}:Flaky"
+    args = _args(tiny_scenario, out, agent, "fastslam1", runs=2)
+    assert main(args) == 1 and set(_status(out)[agent, s] for s in ("0", "1")) == {"error: RuntimeError: broken"}
+    (tmp_path / "broken").unlink()
+    assert main(args) == 1  # a plain resume computes nothing: the failures are final
+    assert main([*args, "--retry-failed"]) == 0
+    assert {_status(out)[agent, s] for s in ("0", "1")} == {"ok"}
+    assert len(list((out / "runs" / ".failed").glob("*.npz"))) == 2
+    assert main([*args, "--retry-failed"]) == 0  # nothing failed now: nothing is set aside
+    assert len(list((out / "runs" / ".failed").glob("*.npz"))) == 2
