@@ -32,7 +32,8 @@ Real logs are one more axis, beside the simulated scenarios::
     association = ["ml"]
 
 A dataset entry is ``"utias:PATH"`` / ``"victoria:PATH"`` (a folder, relative to the current
-folder as for ``slam-compare``), or a table with the fields of
+folder as for ``slam-compare``; on a remote Dask cluster, a path that is valid on the workers), or a
+table with the fields of
 :class:`agents.experiment.spec.DatasetLogs` (``dataset``, ``path``, ``robots``, ``duration``,
 ``max_range``, ``truck``). Each UTIAS robot is a cell of its own (a log of its own). A real log has
 one realisation, so a dataset cell's seeds are the estimators' seeds: seed ``s`` replays the same

@@ -246,7 +246,7 @@ class CompiledSteps:
         max_drift_sq: float,
     ) -> np.ndarray:
         """ML association's search window: the mask over ``cols`` of the landmarks some particle holds near
-        ``world`` (the arguments as :func:`agents.fastslam.kernels.candidate_columns` takes them)."""
+        ``world`` (the arguments as :func:`agents.fastslam.ml_kernels.candidate_columns` takes them)."""
         return self.kernels.candidate_columns(
             np.ascontiguousarray(world), np.ascontiguousarray(ps.poses), np.ascontiguousarray(ps.landmark_means),
             np.ascontiguousarray(ps.landmark_covs), np.ascontiguousarray(ps.exists), np.ascontiguousarray(ps.pose_covs),
