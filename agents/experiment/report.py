@@ -45,10 +45,27 @@ SMOOTHERS = ("gtsam-isam2", "gtsam-batch")
 MIN_VERDICT_RUNS = 10
 
 
-def _atomic_write(path: Path, text: str) -> None:
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file, so a reader never sees half a file."""
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def json_text(data: Any) -> str:
+    """``data`` as standard JSON: a number that is not finite (a metric a run does not define, such as the
+    landmark error where the truth has no map) is written as ``null``, not as JavaScript's ``NaN``."""
+
+    def finite(value: Any) -> Any:
+        if isinstance(value, float):
+            return value if math.isfinite(value) else None
+        if isinstance(value, dict):
+            return {k: finite(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [finite(v) for v in value]
+        return value
+
+    return json.dumps(finite(data), indent=1, allow_nan=False) + "\n"
 
 
 def _per_agent(records: list[TaskRecord], noise: str, index: int, metric: str) -> np.ndarray:
@@ -219,8 +236,15 @@ def diagnostics(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, An
 
 
 def _interval(ci: list[float] | tuple[float, float], runs: int, digits: int = 3) -> str:
-    """'(lo-hi)', or '(one run)' where a single run gives no interval."""
+    """'(lo-hi)', or '(one run)' where a single run gives no interval ('' where there is no value)."""
+    if not all(np.isfinite(ci)):
+        return ""
     return "(one run)" if runs < 2 else f"({ci[0]:.{digits}f}-{ci[1]:.{digits}f})"
+
+
+def _value(x: float, digits: int = 3) -> str:
+    """A table's number, or '-' where the run defines none (the landmark error where the truth has no map)."""
+    return f"{x:.{digits}f}" if np.isfinite(x) else "-"
 
 
 def verdict(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
@@ -320,12 +344,12 @@ def write_outputs(spec: ExperimentSpec, records: list[TaskRecord], out: str | Pa
 
     out = Path(out)
     summary = summarise(spec, records)
-    _atomic_write(out / "runs.csv", runs_csv(spec, records))
-    _atomic_write(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    atomic_write(out / "runs.csv", runs_csv(spec, records))
+    atomic_write(out / "summary.json", json_text(summary))
     diag = diagnostics(spec, records)
-    _atomic_write(out / "diagnostics.json", json.dumps(diag, indent=1) + "\n")
+    atomic_write(out / "diagnostics.json", json_text(diag))
     images = figures.write_figures(spec, records, out)
-    _atomic_write(out / "report.md", report_markdown(spec, records, summary, diag, images))
+    atomic_write(out / "report.md", report_markdown(spec, records, summary, diag, images))
     return summary
 
 
@@ -348,8 +372,8 @@ def summary_table(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
                 else ""
             )
             rows.append(
-                f"| {noise} | {name} | {v[f'{stem}_mean']:.3f} {_interval(p, runs)} |{ratio}"
-                f" {v['landmark_error_mean']:.3f} {_interval(lm, runs)} | {v['nees_mean']:.1f} "
+                f"| {noise} | {name} | {_value(v[f'{stem}_mean'])} {_interval(p, runs)} |{ratio}"
+                f" {_value(v['landmark_error_mean'])} {_interval(lm, runs)} | {_value(v['nees_mean'], 1)} "
                 f"| {v['wall_time_s_mean']:.2f} |"
             )
     return rows

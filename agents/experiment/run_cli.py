@@ -11,7 +11,6 @@ plug-ins) and estimator options as ``slam-compare``. Exit code 0 on success,
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -22,6 +21,7 @@ from agents.experiment.errors import run_command
 from agents.experiment.figures import run_trajectory_figure
 from agents.experiment.options import add_estimator_arguments, add_log_arguments, agent_names, spec_from_arguments
 from agents.experiment.plugins import AgentSpecError
+from agents.experiment.report import atomic_write, json_text
 from agents.experiment.runner import run_task
 from agents.experiment.store import read_task
 from agents.export import FORMATS, export_log_truth, export_run
@@ -120,7 +120,7 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     log = spec.logs.load(group, index)
     estimators = {agent["agent"]: _entry(agent) for agent in record.agents}
     header = {"log": log.scenario, "steps": log.n_steps, "scans": log.n_scans, "association": spec.association}
-    (args.out / "metrics.json").write_text(json.dumps({**header, "estimators": estimators}, indent=1) + "\n")
+    atomic_write(args.out / "metrics.json", json_text({**header, "estimators": estimators}))
     if any(a["status"] == "ok" for a in record.agents):
         run_trajectory_figure(record, spec.agents, log.scenario, args.out / "trajectory.png")
     if args.export:

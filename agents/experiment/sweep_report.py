@@ -19,16 +19,14 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.evaluation import finite_mean
-from agents.experiment.report import SMOOTHERS
+from agents.experiment.report import SMOOTHERS, atomic_write, json_text
 from agents.experiment.stats import bootstrap_ci
 from agents.experiment.store import TaskRecord
 from agents.experiment.sweep import Cell, SweepSpec, is_plan_code
@@ -61,17 +59,6 @@ def _values(spec: SweepSpec, records: list[TaskRecord], metric: str) -> dict[str
 
 def _cell_fields(cell: Cell) -> dict[str, Any]:
     return cell.fields()
-
-
-def _finite_or_none(value: Any) -> Any:
-    """``value`` with every non-finite float replaced by None: summary.json stays standard JSON."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
-    return value
 
 
 def slot_effects(spec: SweepSpec, records: list[TaskRecord], metric: str = "position_error_mean") -> list[dict]:
@@ -207,12 +194,6 @@ def runs_csv(records: list[TaskRecord]) -> str:
                 | {k: m.get(k, "") for k in (*METRICS, "ate_m", "nees_mean", "wall_time_s")}
             )
     return buffer.getvalue()
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _effects_figure(effects: list[dict], cell: Cell, path: Path) -> bool:
@@ -370,8 +351,8 @@ def write_sweep_outputs(spec: SweepSpec, records: list[TaskRecord], out: str | P
         "particle_curves": particle_curves(spec, records),
     }
     summary["verdict"] = verdict(spec, effects)
-    _atomic_write(out / "runs.csv", runs_csv(records))
-    _atomic_write(out / "summary.json", json.dumps(_finite_or_none(summary), indent=1, allow_nan=False) + "\n")
+    atomic_write(out / "runs.csv", runs_csv(records))
+    atomic_write(out / "summary.json", json_text(summary))
     images = []
     for cell in spec.cells():
         name = f"slot_effects_{cell.group}.png"
@@ -383,5 +364,5 @@ def write_sweep_outputs(spec: SweepSpec, records: list[TaskRecord], out: str | P
         if figure is not None:
             figure.savefig(out / name, dpi=110)
             images.append(name)
-    _atomic_write(out / "report.md", report_markdown(spec, summary, images))
+    atomic_write(out / "report.md", report_markdown(spec, summary, images))
     return summary

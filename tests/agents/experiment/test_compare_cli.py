@@ -401,3 +401,17 @@ def test_scheduler_without_dask_exits_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["--scheduler", "tcp://127.0.0.1:8786", "--out", str(tmp_path)])
     assert exit_info.value.code == 2 and "--scheduler applies to --executor dask" in capsys.readouterr().err
+
+
+def test_what_a_dataset_does_not_define_is_null_in_the_json_and_a_dash_in_the_report(tmp_path, victoria_excerpt):
+    out = tmp_path / "vp"
+    args = ["--dataset", "victoria", "--path", str(victoria_excerpt), "--runs", "1", "--agents", "fastslam2",
+            "--association", "ml", "--particles", "5", "--out", str(out), "--jobs", "1", "--no-progress"]  # fmt: skip
+    assert main(args) == 0
+    text = (out / "summary.json").read_text()
+    summary = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} is not standard JSON"))
+    agent = summary["noise"]["victoria"]["agents"]["fastslam2"]
+    assert agent["landmark_error_mean"] is None and agent["ate_mean"] > 0  # the GPS holds no map
+    json.loads((out / "diagnostics.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in diagnostics"))
+    row = next(line for line in (out / "report.md").read_text().splitlines() if line.startswith("| victoria |"))
+    assert "nan" not in row and row.count(" - ") == 2  # landmark error and NEES

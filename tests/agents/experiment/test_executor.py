@@ -200,10 +200,13 @@ def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, m
         os.kill(os.getpid(), signal.SIGINT)  # arrives inside the fork's critical section
 
     monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", start_then_interrupt)
+    begun = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
         list(LocalProcesses(jobs=1).run(TaskKind(_sleep_task, None), None, tmp_path, [("low", 0)]))
-    time.sleep(0.2)
+    while started and _alive(started[0]) and time.monotonic() - begun < 10:  # a loaded machine reaps slowly
+        time.sleep(0.05)
     assert len(started) == 1 and not _alive(started[0])
+    assert time.monotonic() - begun < 10  # stopped at once, not after the task's 60 s
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
