@@ -167,7 +167,13 @@ def check_observation(obs: Mapping[str, Any]) -> tuple[np.ndarray, float | None,
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"obs['dt'] must be a finite duration >= 0 [s], got {obs['dt']!r}")
     mask = np.asarray(obs["mask"])
-    if mask.ndim != 1 or any(np.shape(obs[k]) != mask.shape for k in ("ranges", "bearings", "landmark_ids")):
+    shape = mask.shape
+    if (
+        mask.ndim != 1
+        or np.shape(obs["ranges"]) != shape
+        or np.shape(obs["bearings"]) != shape
+        or np.shape(obs["landmark_ids"]) != shape
+    ):
         shapes = {k: np.shape(obs[k]) for k in ("ranges", "bearings", "landmark_ids", "mask")}
         raise ValueError(f"obs arrays ranges, bearings, landmark_ids and mask must be 1-D of one length: {shapes}")
     if not mask.any():

@@ -127,13 +127,15 @@ class FastSLAM:
 
     def observe(self, obs: Mapping[str, Any]) -> None:
         """One control step with ``obs["odometry"]``, then the scan if the mask has any slot set."""
-        self._require_reset()
-        control, dt, scan = check_observation(obs)
-        self.predict(control, self.dt if dt is None else dt, _record=scan is None)
+        ps = self._require_reset()
+        control, dt, scan = check_observation(obs)  # finite odometry of 2 numbers, dt >= 0
+        if control.shape != (self.motion_model.control_dim,):
+            raise ValueError(f"obs['odometry'] must be {self.motion_model.control_dim} numbers, got {control!r}")
+        self._predict(ps, control, self.dt if dt is None else dt, record=scan is None)
         if scan is not None:
             self.update(*scan)
 
-    def predict(self, control: np.ndarray, dt: float, *, _record: bool = True) -> None:
+    def predict(self, control: np.ndarray, dt: float) -> None:
         """Propagate every particle with the odometry ``control`` over ``dt`` [s] (Eqs. 4-5).
 
         ``control_noise_cov`` is the odometry noise over a step of the nominal
@@ -147,9 +149,14 @@ class FastSLAM:
             raise ValueError(f"control must be {self.motion_model.control_dim} finite numbers, got {control!r}")
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"dt must be a finite duration >= 0 [s], got {dt!r}")
+        self._predict(ps, control, dt, record=True)
+
+    def _predict(self, ps: ParticleSet, control: np.ndarray, dt: float, *, record: bool) -> None:
+        """:meth:`predict` after its checks; ``record``: append the pose estimate to the path (not before a
+        scan, whose update appends it)."""
         if dt > 0:
             self.pose_step.predict(ps, control, dt, self.rng)
-        if _record:
+        if record:
             self._path.append(self._pose_mean(ps))
 
     def update(self, landmark_ids: np.ndarray, ranges: np.ndarray, bearings: np.ndarray) -> None:
@@ -183,12 +190,12 @@ class FastSLAM:
     def pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
         """``estimate().pose_mean`` and ``pose_cov`` without the map summary."""
         ps = self._require_reset()
-        return ps.pose_summary(ps.weights())
+        return ps.pose_summary(self._normalised_weights(ps))
 
     def map_means(self) -> tuple[np.ndarray, np.ndarray]:
         """``estimate().landmark_ids`` and ``landmark_means`` (known association: without the covariances)."""
         ps = self._require_reset()
-        return self.association.map_means(ps, ps.weights())
+        return self.association.map_means(ps, self._normalised_weights(ps))
 
     @property
     def path(self) -> np.ndarray:
@@ -226,7 +233,7 @@ class FastSLAM:
                 log_w[decision.weight_rows] += decision.weight_terms
             decisions.append((k, decision))
         if self.settings.record_nis:
-            weights = self._weights if self._weights is not None else ps.weights()
+            weights = self._normalised_weights(ps)
             found = [(d.rows[UPDATE], d.slots[d.rows[UPDATE]], z[k]) for k, d in decisions if d.rows[UPDATE].size]
             self.nis_history.append(
                 scan_nis(ps, found, predicted, weights, self.measurement_model, self.measurement_noise_cov)
@@ -262,13 +269,17 @@ class FastSLAM:
         self.ess_history.append(ess)
         self.resample_count += int(resampled)
 
-    def _pose_mean(self, ps: ParticleSet) -> np.ndarray:
+    def _normalised_weights(self, ps: ParticleSet) -> np.ndarray:
         # the weights change only in a scan (or at reset): normalise them once per scan, not per step
         if self._weights is None:
             self._weights = ps.weights()
+        return self._weights
+
+    def _pose_mean(self, ps: ParticleSet) -> np.ndarray:
+        weights = self._normalised_weights(ps)
         if self.compiled is None:
-            return ps.pose_mean(self._weights)
-        return self.compiled.pose_mean(ps.poses, self._weights)
+            return ps.pose_mean(weights)
+        return self.compiled.pose_mean(ps.poses, weights)
 
     def _require_reset(self) -> ParticleSet:
         if self.particles is None:
