@@ -5,15 +5,14 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.evaluation import finite_mean
+from agents.experiment.files import atomic_write, json_text
 from agents.experiment.spec import ExperimentSpec
 from agents.experiment.stats import bootstrap_ci, paired_difference, runs_needed
 from agents.experiment.store import TaskRecord
@@ -43,29 +42,6 @@ REFERENCE = "gtsam-isam2"
 SMOOTHERS = ("gtsam-isam2", "gtsam-batch")
 #: Fewer runs than this per noise level give no verdict: a paired interval from so few runs says little.
 MIN_VERDICT_RUNS = 10
-
-
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file, so a reader never sees half a file."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def json_text(data: Any) -> str:
-    """``data`` as standard JSON: a number that is not finite (a metric a run does not define, such as the
-    landmark error where the truth has no map) is written as ``null``, not as JavaScript's ``NaN``."""
-
-    def finite(value: Any) -> Any:
-        if isinstance(value, float):
-            return value if math.isfinite(value) else None
-        if isinstance(value, dict):
-            return {k: finite(v) for k, v in value.items()}
-        if isinstance(value, (list, tuple)):
-            return [finite(v) for v in value]
-        return value
-
-    return json.dumps(finite(data), indent=1, allow_nan=False) + "\n"
 
 
 def _per_agent(records: list[TaskRecord], noise: str, index: int, metric: str) -> np.ndarray:

@@ -19,9 +19,9 @@ from typing import Any
 
 from agents.experiment.errors import run_command
 from agents.experiment.figures import run_trajectory_figure
+from agents.experiment.files import atomic_write, json_text
 from agents.experiment.options import add_estimator_arguments, add_log_arguments, agent_names, spec_from_arguments
 from agents.experiment.plugins import AgentSpecError
-from agents.experiment.report import atomic_write, json_text
 from agents.experiment.runner import run_task
 from agents.experiment.store import read_task
 from agents.export import FORMATS, export_log_truth, export_run

@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from agents.evaluation import finite_mean
-from agents.experiment.report import SMOOTHERS, atomic_write, json_text
+from agents.experiment.files import atomic_write, json_text
+from agents.experiment.report import SMOOTHERS
 from agents.experiment.stats import bootstrap_ci
 from agents.experiment.store import TaskRecord
 from agents.experiment.sweep import Cell, SweepSpec, is_plan_code
