@@ -5,6 +5,8 @@ ranges (:func:`chunks`) and run them on numba's threads. They use the TBB
 threading layer only: it is both thread-safe (Dask runs tasks in threads) and
 fork-safe (the local executor forks workers after the parent ran kernels),
 where GNU OpenMP is not fork-safe and numba's workqueue not thread-safe.
+Importing this module makes TBB numba's threading layer for the process,
+unless ``NUMBA_THREADING_LAYER`` names another.
 """
 
 from __future__ import annotations
@@ -76,5 +78,5 @@ def compiled_twice(driver):
 def chunks(n_particles, threads):
     """(number of particle ranges, particles per range) for ``threads`` threads (numba's, in the caller's thread:
     asked for by the caller, as a kernel that asks numba itself could not be cached)."""
-    chunks = max(1, min(n_particles, RANGES_PER_THREAD * threads))
-    return chunks, (n_particles + chunks - 1) // chunks
+    ranges = max(1, min(n_particles, RANGES_PER_THREAD * threads))
+    return ranges, (n_particles + ranges - 1) // ranges

@@ -34,8 +34,9 @@ and numba's TBB threading layer is installed.
 
 The kernels compile once per machine into numba's on-disk cache
 (``__pycache__``). That cache does not notice a change in the functions a
-kernel calls from :mod:`agents.fastslam.kernel_math` or :mod:`agents.fastslam.kernel_models`:
-after editing those, delete ``agents/fastslam/__pycache__`` (a fresh install compiles anew).
+kernel calls from :mod:`agents.fastslam.kernel_math`, :mod:`agents.fastslam.kernel_models` or
+:mod:`agents.fastslam.kernel_threads`: after editing those, delete ``agents/fastslam/__pycache__``
+(a fresh install compiles anew).
 Threads: :mod:`agents.fastslam.kernel_threads`; ML association's search window:
 :mod:`agents.fastslam.ml_kernels`.
 Motion models are numbered as in :mod:`agents.fastslam.kernel_models`.
