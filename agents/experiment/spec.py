@@ -207,6 +207,16 @@ class DatasetLogs:
         """The name reports give the logs."""
         return f"{self.dataset}:{Path(self.path).resolve().name}"
 
+    @property
+    def aligned(self) -> bool:
+        """True when the truth is in another frame (Victoria Park's GPS): scored after alignment only."""
+        return self.dataset == "victoria"
+
+    @property
+    def has_landmark_ids(self) -> bool:
+        """True when the log names the landmark of each measurement (UTIAS's barcodes; not Victoria Park's trees)."""
+        return self.dataset != "victoria"
+
 
 @dataclasses.dataclass(frozen=True)
 class ExperimentSpec:
@@ -261,7 +271,7 @@ class ExperimentSpec:
     @property
     def aligned(self) -> bool:
         """True when the logs' truth is in another frame (scored after alignment only: Victoria Park)."""
-        return isinstance(self.logs, DatasetLogs) and self.logs.dataset == "victoria"
+        return isinstance(self.logs, DatasetLogs) and self.logs.aligned
 
     def seed_of(self, index: int, agent_position: int) -> int:
         """The estimator seed of one agent in task ``index``."""

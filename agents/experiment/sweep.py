@@ -175,8 +175,9 @@ class SweepSpec:
             raise ValueError("a sweep needs at least one scenario or dataset")
         put("datasets", tuple(dataset_entry(d) for d in self.datasets))
         put("dataset_noise", tuple(canonical_dataset_noise(n) for n in self.dataset_noise))
-        if any(d.dataset == "victoria" for d in self.datasets) and "known" in self.association:
-            raise ValueError("victoria has no landmark ids: its association must be ml or jcbb, not known")
+        unnamed = [d.dataset for d in self.datasets if not d.has_landmark_ids]
+        if unnamed and "known" in self.association:
+            raise ValueError(f"{unnamed[0]} has no landmark ids: its association must be ml or jcbb, not known")
         plans: list[str] = []
         for plan in self.plans:
             plans += all_plan_codes() if plan == "all" else [canonical_plan(plan)]

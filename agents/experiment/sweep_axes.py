@@ -158,8 +158,7 @@ class Cell:
     @property
     def path_metric(self) -> str:
         """The metric that is the cell's path error: ``ate_m`` where the truth is in another frame."""
-        aligned_only = self.dataset is not None and self.dataset.dataset == "victoria"
-        return "ate_m" if aligned_only else "position_error_mean"
+        return "ate_m" if self.dataset is not None and self.dataset.aligned else "position_error_mean"
 
     def fields(self) -> dict[str, Any]:
         """The axes' values, as the report's rows carry them."""
