@@ -46,3 +46,19 @@ def test_site_builds_strictly_with_the_api_reference(tmp_path):
     assert "SmoothingReference" in reference and "batch" in reference
     fastslam = (tmp_path / "site" / "api" / "fastslam" / "index.html").read_text()
     assert "FastSLAMSettings" in fastslam
+
+
+def test_every_sweep_file_in_the_tutorials_is_a_valid_sweep(utias_excerpt, victoria_excerpt):
+    """A TOML block of a tutorial is a sweep file: it parses and SweepSpec accepts it, with the datasets'
+    folders pointed at small folders of the datasets' formats."""
+    import tomllib
+
+    from agents.experiment.sweep import SweepSpec
+
+    blocks = [b for page in TUTORIALS for b in re.findall(r"```toml\n(.*?)```", page.read_text(), flags=re.S)]
+    assert blocks
+    for block in blocks:
+        text = block.replace("/data/MRCLAM_Dataset6", str(utias_excerpt)).replace("/data/victoria_park",
+                                                                                   str(victoria_excerpt))  # fmt: skip
+        spec = SweepSpec.from_mapping(tomllib.loads(text))
+        assert spec.tasks() and (spec.datasets or spec.scenarios)
