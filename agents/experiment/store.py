@@ -26,6 +26,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from agents.experiment.files import atomic_write, json_text
+
 __all__ = [
     "MAX_RUN_FILE_BYTES",
     "ConfigMismatchError",
@@ -211,6 +213,14 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
     return stale
 
 
+def _move_aside(path: Path, folder: Path, group: str) -> Path:
+    """Move a run file into ``folder`` under a name that keeps its task and the time; returns where it went."""
+    target = folder / f"{group}_{path.stem}.{time.strftime('%Y%m%d-%H%M%S')}.npz"
+    folder.mkdir(parents=True, exist_ok=True)
+    os.replace(path, target)
+    return target
+
+
 def quarantine_damaged(spec: StoredExperiment, out: Path) -> list[tuple[Path, str]]:
     """Move every damaged or foreign run file of ``spec``'s tasks to ``<out>/runs/.quarantine/``.
 
@@ -225,9 +235,7 @@ def quarantine_damaged(spec: StoredExperiment, out: Path) -> list[tuple[Path, st
         try:
             read_task(path, spec)
         except DamagedRunError as err:
-            target = Path(out) / "runs" / ".quarantine" / f"{group}_{path.stem}.{time.strftime('%Y%m%d-%H%M%S')}.npz"
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(path, target)
+            target = _move_aside(path, Path(out) / "runs" / ".quarantine", group)
             warnings.warn(f"{err}; moved to {target} and computed again", RuntimeWarning, stacklevel=2)
             moved.append((target, str(err)))
     return moved
@@ -242,10 +250,7 @@ def set_aside_failed(spec: StoredExperiment, out: Path) -> list[Path]:
         path = task_path(out, group, index)
         if not path.exists() or all(entry["status"] == "ok" for entry in read_task(path, spec).agents):
             continue
-        target = Path(out) / "runs" / ".failed" / f"{group}_{path.stem}.{time.strftime('%Y%m%d-%H%M%S')}.npz"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(path, target)
-        moved.append(target)
+        moved.append(_move_aside(path, Path(out) / "runs" / ".failed", group))
     return moved
 
 
@@ -277,9 +282,7 @@ def check_output_folder(spec: StoredExperiment, out: Path, *, force_resume: bool
                     "delete it, or --force-resume to take it over"
                 )
             return
-        tmp = marker.with_suffix(".tmp")
-        tmp.write_text(json.dumps(identity, indent=1) + "\n")
-        os.replace(tmp, marker)
+        atomic_write(marker, json_text(identity))
     except OSError as err:
         raise ConfigMismatchError(f"--out {out}: cannot write there ({err.strerror or err})") from None
 

@@ -57,6 +57,19 @@ def noise_config(noise: str) -> slam_env.NoiseConfig:
     """
     if "=" not in noise:
         return slam_env.NoiseConfig.preset(noise)
+    return slam_env.NoiseConfig(**dict(_noise_values(noise)))
+
+
+def _noise_values(noise: str) -> tuple[tuple[str, float], ...]:
+    """The fields an explicit noise entry sets, sorted (none for a preset or ``"dataset"``).
+
+    Raises
+    ------
+    ValueError
+        For an unknown field or a value that is not a number.
+    """
+    if "=" not in noise:
+        return ()
     values: dict[str, float] = {}
     for part in noise.split(","):
         key, _, raw = part.partition("=")
@@ -67,14 +80,7 @@ def noise_config(noise: str) -> slam_env.NoiseConfig:
             values[key] = float(raw)
         except ValueError:
             raise ValueError(f"noise {noise!r}: {key} must be a number, got {raw!r}") from None
-    return slam_env.NoiseConfig(**values)
-
-
-def _noise_values(noise: str) -> tuple[tuple[str, float], ...]:
-    """The fields an explicit noise entry sets (none for a preset or ``"dataset"``); checked by :func:`noise_config`."""
-    if "=" not in noise:
-        return ()
-    return tuple(sorted((k.strip(), float(v)) for k, _, v in (part.partition("=") for part in noise.split(","))))
+    return tuple(sorted(values.items()))
 
 
 def dataset_entry(entry: Any) -> DatasetLogs:

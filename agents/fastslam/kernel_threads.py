@@ -16,12 +16,20 @@ import importlib
 import os
 import sys
 import types
+import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numba
 from numba import njit
 
 __all__ = ["PARALLEL_AVAILABLE", "RANGES_PER_THREAD", "chunks", "compiled_twice"]
+
+
+def _import_tbb_pool() -> None:
+    """numba's TBB threading layer; ImportError when its library is not found."""
+    importlib.import_module("numba.np.ufunc.tbbpool")
 
 
 def _load_tbb() -> bool:
@@ -30,7 +38,7 @@ def _load_tbb() -> bool:
     fork-safe and the workqueue layer not thread-safe. pip's ``tbb`` wheel puts the library in ``<prefix>/lib``,
     which the loader does not search in a virtual environment (numba issue #6108), so it is loaded from there."""
     try:
-        importlib.import_module("numba.np.ufunc.tbbpool")
+        _import_tbb_pool()
     except ImportError:
         libraries = [Path(sys.prefix) / "lib" / name for name in ("libtbb.so.12", "libtbb.12.dylib")]
         library = next((path for path in libraries if path.exists()), None)
@@ -38,8 +46,10 @@ def _load_tbb() -> bool:
             return False
         try:
             ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
-            importlib.import_module("numba.np.ufunc.tbbpool")
-        except (OSError, ImportError):
+            _import_tbb_pool()
+        except (OSError, ImportError) as err:  # installed but unusable: the kernels run on one thread
+            warnings.warn(f"{library} is installed but numba cannot use it ({err}); the compiled kernels run on "
+                          "one thread", RuntimeWarning, stacklevel=2)  # fmt: skip
             return False
     if "NUMBA_THREADING_LAYER" not in os.environ:  # the user's own choice wins
         numba.config.THREADING_LAYER = "tbb"
@@ -54,7 +64,7 @@ PARALLEL_AVAILABLE = _load_tbb()
 RANGES_PER_THREAD = 4
 
 
-def compiled_twice(driver):
+def compiled_twice(driver: Callable[..., Any]) -> tuple[Any, Any]:
     """``driver`` compiled as written (its ``prange`` runs as ``range``) and with its ``prange`` loops parallel.
 
     Only the ``prange`` loops: numba would otherwise also turn every array expression and slice assignment
@@ -75,7 +85,7 @@ def compiled_twice(driver):
 
 
 @njit(cache=True)
-def chunks(n_particles, threads):
+def chunks(n_particles: int, threads: int) -> tuple[int, int]:
     """(number of particle ranges, particles per range) for ``threads`` threads (numba's, in the caller's thread:
     asked for by the caller, as a kernel that asks numba itself could not be cached)."""
     ranges = max(1, min(n_particles, RANGES_PER_THREAD * threads))

@@ -333,3 +333,19 @@ def test_the_compiled_search_window_is_the_numpy_one(with_drift):
     for numpy_cols, kernel_cols in zip(*found, strict=True):
         np.testing.assert_array_equal(kernel_cols, numpy_cols)
     assert 0 < sum(len(c) for c in found[0]) < 9 * capacity  # some landmarks in the window, not all
+
+
+def test_a_tbb_library_that_does_not_load_is_named_and_the_kernels_stay_on_one_thread(tmp_path, monkeypatch):
+    from agents.fastslam import kernel_threads
+
+    def no_layer(name: str) -> None:
+        raise ImportError(f"no {name}")
+
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "libtbb.so.12").write_bytes(b"not a library")
+    monkeypatch.setattr(kernel_threads, "_import_tbb_pool", lambda: no_layer("numba.np.ufunc.tbbpool"))
+    monkeypatch.setattr(kernel_threads.sys, "prefix", str(tmp_path))
+    with pytest.warns(RuntimeWarning, match="libtbb.so.12 is installed but numba cannot use it"):
+        assert kernel_threads._load_tbb() is False
+    (tmp_path / "lib" / "libtbb.so.12").unlink()  # no library at all: nothing to say
+    assert kernel_threads._load_tbb() is False
