@@ -9,16 +9,21 @@ on-disk cache) once before any timing, and that time is reported on its own:
 ``compile_s`` is this process's load, ``first_compile_s`` a compile from an
 empty cache in a fresh process (what the first run on a machine pays).
 ``--big N`` adds the hybrid at N particles, each in a fresh process so that its
-peak memory (``peak_rss_mb``) is its own.
+peak memory (``peak_rss_mb``) is its own. ``--growth R`` measures how the hybrid's
+time per particle grows from 1,000 to 10,000 particles: R runs of each size,
+alternating, on one thread and on every core, and the fastest run of each
+(this machine's timings move by tens of percent from run to run, and the
+fastest is the one least slowed by other load).
 
-Run: ``python benchmarks/bench_agents.py [--particles 100 1000] [--backends numpy numba] [--big 10000]``;
-writes benchmarks/results/local/agents.json and prints a Markdown table. Run it on an
+Run: ``python benchmarks/bench_agents.py [--particles 100 1000] [--backends numpy numba] [--big 10000] [--growth 3]
+[--name agents]``; writes benchmarks/results/local/<name>.json and prints a Markdown table. Run it on an
 idle machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing
 import os
 import platform
@@ -66,6 +71,20 @@ def _big_run(args: tuple[str, int, str, int]) -> dict:
     return row
 
 
+def growth(repeats: int, log: slam_env.EpisodeLog, cores: int, sizes: tuple[int, int] = (1000, 10000)) -> list[dict]:
+    """The hybrid's fastest time per particle-step at each of ``sizes`` over ``repeats`` alternating runs, on
+    one thread and on ``cores``, and its growth from the first size to the second."""
+    rows = []
+    for threads in sorted({1, cores}):
+        fastest = dict.fromkeys(sizes, math.inf)
+        for _ in range(repeats):
+            for n in sizes:
+                fastest[n] = min(fastest[n], time_loop("hybrid", n, "numba", log, threads)["us_per_particle_step"])
+        rows.append({"threads": threads, "repeats": repeats, "fastest_us_per_particle_step": fastest,
+                     "growth": fastest[sizes[1]] / fastest[sizes[0]] - 1.0})  # fmt: skip
+    return rows
+
+
 def first_compile_s() -> float:
     """The kernels' compile time from an empty cache, in a fresh process (the machine's own cache is untouched)."""
     with tempfile.TemporaryDirectory() as cache:
@@ -75,7 +94,7 @@ def first_compile_s() -> float:
     return float(out.stdout.split()[-1])
 
 
-def main(particles=(100, 1000), backends=("numpy", "numba"), big=()) -> dict:
+def main(particles=(100, 1000), backends=("numpy", "numba"), big=(), growth_repeats=0, name="agents") -> dict:
     compile_s = warm_up() if "numba" in backends else 0.0
     cores = kernel_threads()
     variants = [(b, t) for b in backends for t in ((1, cores) if b == "numba" and cores > 1 else (1,))]
@@ -89,17 +108,22 @@ def main(particles=(100, 1000), backends=("numpy", "numba"), big=()) -> dict:
                 rows.append(pool.apply(_big_run, (("hybrid", n, backend, threads),)))
     result = {"machine": platform.machine(), "cores": cores, "compile_s": compile_s,
               "first_compile_s": first_compile_s() if "numba" in backends else 0.0, "rows": rows}  # fmt: skip
-    save_result("agents", result, indent=1)
+    if growth_repeats:
+        result["growth"] = growth(growth_repeats, log, cores)
+    save_result(name, result, indent=1)
     return result
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--particles", type=int, nargs="+", default=[100, 1000])
+    parser.add_argument("--particles", type=int, nargs="*", default=[100, 1000])
     parser.add_argument("--backends", nargs="+", choices=["numpy", "numba"], default=["numpy", "numba"])
     parser.add_argument("--big", type=int, nargs="*", default=[], help="hybrid particle counts run in a fresh process")
+    parser.add_argument("--growth", type=int, default=0, metavar="R",
+                        help="R alternating runs of the hybrid at 1,000 and 10,000 particles (numba)")  # fmt: skip
+    parser.add_argument("--name", default="agents", help="results file name (agents)")
     args = parser.parse_args()
-    result = main(tuple(args.particles), tuple(args.backends), tuple(args.big))
+    result = main(tuple(args.particles), tuple(args.backends), tuple(args.big), args.growth, args.name)
     print(f"numba kernels loaded in {result['compile_s']:.1f} s, compiled from an empty cache in "
           f"{result['first_compile_s']:.1f} s (neither in the figures below)\n")  # fmt: skip
     print("| agent | particles | backend | threads | one loop [s] | x real time | us per particle-step "
@@ -111,4 +135,10 @@ if __name__ == "__main__":
             f"| {r['agent']} | {r['particles']} | {r['backend']} | {r['threads']} | {r['loop_s']:.2f} "
             f"| {r['real_time_factor']:.1f} "
             f"| {r['us_per_particle_step']:.3f} | {peak} |"
+        )
+    for g in result.get("growth", []):
+        sizes = ", ".join(f"{n}: {us:.3f} us" for n, us in g["fastest_us_per_particle_step"].items())
+        print(
+            f"growth on {g['threads']} thread(s), fastest of {g['repeats']}: {sizes} per particle-step, "
+            f"{100 * g['growth']:+.1f}%"
         )

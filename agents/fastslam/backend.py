@@ -73,7 +73,10 @@ def set_kernel_threads(threads: int) -> int:
     """Let the compiled kernels of the calling thread use at most ``threads`` threads; returns the number set.
 
     The local executor gives each of its ``--jobs`` workers its share of the cores, and a Dask task gets
-    one thread (a cluster's parallelism is its workers). Capped at numba's ``NUMBA_NUM_THREADS``.
+    one thread (a cluster's parallelism is its workers). Capped at numba's ``NUMBA_NUM_THREADS``. With numba
+    installed it also puts BLAS on one thread for the process
+    (:func:`agents.fastslam.kernel_threads.blas_on_one_thread`), as the kernels' first parallel call does:
+    a caller of this function shares the cores among several workers or threads.
 
     Raises
     ------
@@ -86,6 +89,9 @@ def set_kernel_threads(threads: int) -> int:
         return 1
     import numba
 
+    from agents.fastslam.kernel_threads import blas_on_one_thread
+
+    blas_on_one_thread()
     allowed = min(threads, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(allowed)
     return allowed
@@ -158,7 +164,10 @@ class CompiledSteps:
         """The threads a kernel over ``poses`` runs on; 1: the plain kernel (the same numbers either way)."""
         if poses.shape[0] < PARALLEL_MIN_PARTICLES:
             return 1
-        return kernel_threads()
+        threads = kernel_threads()
+        if threads > 1:
+            self.kernels.blas_on_one_thread()  # once per process (cached)
+        return threads
 
     def motion_sample(
         self,

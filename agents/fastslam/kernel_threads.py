@@ -6,12 +6,14 @@ threading layer only: it is both thread-safe (Dask runs tasks in threads) and
 fork-safe (the local executor forks workers after the parent ran kernels),
 where GNU OpenMP is not fork-safe and numba's workqueue not thread-safe.
 Importing this module makes TBB numba's threading layer for the process,
-unless ``NUMBA_THREADING_LAYER`` names another.
+unless ``NUMBA_THREADING_LAYER`` names another. Once the kernels go parallel,
+BLAS runs on one thread (:func:`blas_on_one_thread`).
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import importlib
 import os
 import sys
@@ -24,7 +26,7 @@ from typing import Any
 import numba
 from numba import njit
 
-__all__ = ["PARALLEL_AVAILABLE", "RANGES_PER_THREAD", "chunks", "compiled_twice"]
+__all__ = ["PARALLEL_AVAILABLE", "RANGES_PER_THREAD", "blas_on_one_thread", "chunks", "compiled_twice"]
 
 
 def _import_tbb_pool() -> None:
@@ -62,6 +64,29 @@ PARALLEL_AVAILABLE = _load_tbb()
 #: Ranges per thread in the parallel kernels: more than one, so a thread that the OS holds back
 #: (other processes on the cores) leaves its share to the others.
 RANGES_PER_THREAD = 4
+
+
+@functools.cache
+def blas_on_one_thread() -> bool:
+    """Limit BLAS (numpy's OpenBLAS or MKL) to one thread for the whole process, once; True when it is limited.
+
+    The kernels' threads and BLAS's share the cores, and OpenBLAS's threads keep spinning for a while after
+    each call: at 10,000 particles numpy's map summaries are large enough for OpenBLAS to split them, and its
+    waiting threads then took the cores from the kernels' (``benchmarks/bench_agents.py``; the README's speed
+    section has the figures). The particle arithmetic runs in the kernels, and what is left for BLAS is a few
+    matrix-vector products per scan, so one BLAS thread is what the compiled backend wants. The limit goes
+    through threadpoolctl (installed with the ``numba`` extra); without it a ``RuntimeWarning`` says that BLAS
+    keeps its own threads.
+    """
+    try:
+        import threadpoolctl
+    except ImportError:
+        warnings.warn("threadpoolctl is not installed, so BLAS keeps its own threads, which can take the cores "
+                      "from the compiled kernels' threads (pip install threadpoolctl)",
+                      RuntimeWarning, stacklevel=2)  # fmt: skip
+        return False
+    threadpoolctl.threadpool_limits(limits=1, user_api="blas")  # as a call, not a context: the limit stays
+    return True
 
 
 def compiled_twice(driver: Callable[..., Any]) -> tuple[Any, Any]:

@@ -76,7 +76,7 @@ from agents.fastslam.kernel_models import (
     range_bearing,
     range_bearing_jacobian,
 )
-from agents.fastslam.kernel_threads import PARALLEL_AVAILABLE, chunks, compiled_twice
+from agents.fastslam.kernel_threads import PARALLEL_AVAILABLE, blas_on_one_thread, chunks, compiled_twice
 from agents.fastslam.ml_kernels import candidate_columns
 
 __all__ = [
@@ -84,6 +84,7 @@ __all__ = [
     "PARALLEL_AVAILABLE",
     "TRUCK",
     "UNICYCLE",
+    "blas_on_one_thread",
     "candidate_columns",
     "landmark_init",
     "landmark_update",

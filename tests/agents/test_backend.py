@@ -183,6 +183,39 @@ def test_below_the_threshold_or_on_one_thread_the_kernels_run_serially(two_threa
     assert compiled._threads(many) == 1
 
 
+def _blas_threads(threadpoolctl) -> list[int]:
+    return [pool["num_threads"] for pool in threadpoolctl.threadpool_info() if pool["user_api"] == "blas"]
+
+
+def test_the_kernels_threads_put_blas_on_one_thread(two_threads):
+    """OpenBLAS's threads keep spinning after a call and took the cores from the kernels' threads (at 10,000
+    particles); setting the kernels' threads, or their first parallel call, limits BLAS to one thread."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from agents.fastslam import kernel_threads
+
+    compiled = CompiledSteps(Plan(*[CubatureRule()] * 4), BicycleModel(2.5), RangeBearingModel())
+    for make_parallel in (lambda: backend_module.set_kernel_threads(2), lambda: compiled._threads(np.zeros((1000, 3)))):
+        kernel_threads.blas_on_one_thread.cache_clear()
+        with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):  # restores the process's limit after
+            if not _blas_threads(threadpoolctl) or min(_blas_threads(threadpoolctl)) < 2:
+                pytest.skip("needs a BLAS that threadpoolctl can set to two threads")
+            make_parallel()
+            assert _blas_threads(threadpoolctl) == [1] * len(_blas_threads(threadpoolctl))
+    kernel_threads.blas_on_one_thread()
+
+
+def test_without_threadpoolctl_blas_keeps_its_threads_and_a_warning_says_so(monkeypatch):
+    import sys
+
+    from agents.fastslam import kernel_threads
+
+    kernel_threads.blas_on_one_thread.cache_clear()
+    monkeypatch.setitem(sys.modules, "threadpoolctl", None)  # import threadpoolctl raises ImportError
+    with pytest.warns(RuntimeWarning, match="threadpoolctl is not installed, so BLAS keeps its own threads"):
+        assert kernel_threads.blas_on_one_thread() is False
+    kernel_threads.blas_on_one_thread.cache_clear()  # the next call, after the test, imports it again
+
+
 @pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])
 def test_set_kernel_threads_refuses_what_is_not_a_count(threads):
     with pytest.raises(ValueError, match="threads must be an integer >= 1"):
