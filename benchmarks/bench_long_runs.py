@@ -3,11 +3,13 @@
 paper41 at high noise with the ids hidden, ``--loops`` laps, the hybrid with
 known association (the true ids of the same shuffled log) and with ML
 association, paired over ``--seeds``. Reports each run's final and
-time-averaged position error, the ratio ML / known of the final error, and the
-divergence guard's flag.
+time-averaged position error, its error at the end of every lap, the ratio ML /
+known of the final error, and the divergence guard's flag. ``--option KEY=VALUE``
+sets an estimator setting of both runs (as ``slam-run --option``; the gates only
+matter to ML).
 
-Run: ``python benchmarks/bench_long_runs.py [--loops 10] [--seeds 0 1 2 3 4] [--particles 100] [--jobs 2]``;
-writes benchmarks/results/local/<name>.json (long_runs).
+Run: ``python benchmarks/bench_long_runs.py [--loops 10] [--seeds 0 1 2 3 4] [--particles 100] [--jobs 2]
+[--option gate_new=40 ...] [--name long_runs]``; writes benchmarks/results/local/<name>.json.
 """
 
 from __future__ import annotations
@@ -23,21 +25,26 @@ from _results import save_result
 
 import agents
 import slam_env
+from agents.experiment.options import parse_option
 
 
-def one_seed(task: tuple[int, int, int]) -> dict:
-    seed, loops, particles = task
+def one_seed(task: tuple[int, int, int, dict]) -> dict:
+    seed, loops, particles, options = task
     hidden = slam_env.simulate("paper41", "high", seed=seed, loops=loops, hide_ids=True)
     known = dataclasses.replace(hidden, scan_ids=hidden.scan_true_ids.copy())
     out: dict = {"seed": seed}
+    lap_ends = [(lap + 1) * (hidden.n_steps // loops) - 1 for lap in range(loops)]
     for name, log, association in (("known", known, "known"), ("ml", hidden, "ml")):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            est = agents.for_log("hybrid", log, n_particles=particles, seed=1000 + seed, association=association)
+            est = agents.for_log(
+                "hybrid", log, n_particles=particles, seed=1000 + seed, association=association, **options
+            )
             result = agents.replay(est, log)
         out[name] = {
             "final_position_error_m": result.final_position_error,
             "position_error_mean_m": result.position_error_mean,
+            "lap_errors_m": [float(result.position_error[k]) for k in lap_ends],
             "landmarks": result.landmark_count,
             "diverged": bool(result.diagnostics.get("diverged", False)),
             "gate_failure_share_max": result.diagnostics.get("gate_failure_share_max"),
@@ -47,11 +54,12 @@ def one_seed(task: tuple[int, int, int]) -> dict:
     return out
 
 
-def main(seeds: list[int], loops: int, particles: int, jobs: int) -> dict:
+def main(seeds: list[int], loops: int, particles: int, jobs: int, options: dict | None = None) -> dict:
     with ProcessPoolExecutor(jobs) as pool:
-        runs = list(pool.map(one_seed, [(s, loops, particles) for s in seeds]))
+        runs = list(pool.map(one_seed, [(s, loops, particles, dict(options or {})) for s in seeds]))
     ratios = [r["final_ratio_ml_known"] for r in runs]
-    return {"loops": loops, "particles": particles, "seeds": seeds, "max_final_ratio": float(np.max(ratios)),
+    return {"loops": loops, "particles": particles, "seeds": seeds, "options": dict(options or {}),
+            "max_final_ratio": float(np.max(ratios)),
             "any_diverged": any(r["ml"]["diverged"] or r["known"]["diverged"] for r in runs), "runs": runs}  # fmt: skip
 
 
@@ -61,10 +69,13 @@ if __name__ == "__main__":
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--particles", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an estimator setting of both runs, repeatable")  # fmt: skip
     parser.add_argument("--name", default="long_runs", help="results file name (long_runs)")
     args = parser.parse_args()
-    result = main(args.seeds, args.loops, args.particles, args.jobs)
+    result = main(args.seeds, args.loops, args.particles, args.jobs, dict(parse_option(t) for t in args.option))
     save_result(args.name, result, indent=1)
     print(json.dumps({k: v for k, v in result.items() if k != "runs"}, indent=1))
     for r in result["runs"]:
-        print(r["seed"], {k: round(r[k]["final_position_error_m"], 2) for k in ("known", "ml")}, r["ml"]["diverged"])
+        print(r["seed"], {k: round(r[k]["final_position_error_m"], 2) for k in ("known", "ml")}, r["ml"]["diverged"],
+              "laps:", {k: [round(e, 2) for e in r[k]["lap_errors_m"]] for k in ("known", "ml")})  # fmt: skip

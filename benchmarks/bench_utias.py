@@ -1,34 +1,39 @@
 """UTIAS MRCLAM Dataset 6, robots 1-5: ATE and landmark RMSE of dead reckoning and three
 estimators (100 particles), with known and with estimated (ML) association.
 
-Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]``;
+Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]
+[--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]``;
 writes benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
+``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 from _results import save_result
 
+from agents.experiment.options import parse_option
 from agents.experiment.plugins import resolve_agent
 from agents.replay import replay
-from slam_env.datasets import load_utias
+from slam_env.datasets import UTIAS_NOISE, load_utias
 
 DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "utias_mrclam" / "MRCLAM_Dataset6"
 ESTIMATORS = ("deadreckoning", "fastslam2", "ufastslam", "hybrid")
+ASSOCIATIONS = ("known", "ml")
 
 
-def one_robot(task: tuple[str, int, dict]) -> list[dict]:
-    path, robot, options = task
-    log = load_utias(path, robot)
+def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict]) -> list[dict]:
+    path, robot, options, associations, estimators, noise = task
+    log = load_utias(path, robot, noise=dataclasses.replace(UTIAS_NOISE, **noise))
     rows = []
-    for association in ("known", "ml"):
-        for name in ESTIMATORS:
-            if name == "deadreckoning" and association == "ml":
+    for association in associations:
+        for name in estimators:
+            if name == "deadreckoning" and association != "known":
                 continue
             agent = resolve_agent(name)(log, 100, 1, association, options if name != "deadreckoning" else None)
             result = replay(agent, log)  # slam-run's estimator seed 1
@@ -49,8 +54,10 @@ def one_robot(task: tuple[str, int, dict]) -> list[dict]:
     return rows
 
 
-def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, name: str = "utias") -> list[dict]:
-    tasks = [(str(path), k, dict(options or {})) for k in range(1, 6)]
+def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, name: str = "utias",
+         associations: tuple[str, ...] = ASSOCIATIONS, estimators: tuple[str, ...] = ESTIMATORS,
+         noise: dict | None = None) -> list[dict]:  # fmt: skip
+    tasks = [(str(path), k, dict(options or {}), associations, estimators, dict(noise or {})) for k in range(1, 6)]
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, tasks) for r in part]
     save_result(name, rows, indent=1)
@@ -63,8 +70,8 @@ def table(rows: list[dict]) -> str:
         "wall time per robot [s] |",
         "|---|---|---|---:|---:|---:|",
     ]
-    for association in ("known", "ml"):
-        for name in ESTIMATORS:
+    for association in dict.fromkeys(r["association"] for r in rows):
+        for name in dict.fromkeys(r["estimator"] for r in rows):
             sel = [r for r in rows if r["estimator"] == name and r["association"] == association]
             if not sel:
                 continue
@@ -84,6 +91,15 @@ if __name__ == "__main__":
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--backend", choices=["numpy", "numba"], help="the filters' backend (default: theirs)")
     parser.add_argument("--name", default="utias", help="results file name")
+    parser.add_argument("--associations", nargs="+", choices=["known", "ml", "jcbb"], default=list(ASSOCIATIONS))
+    parser.add_argument("--estimators", nargs="+", choices=list(ESTIMATORS), default=list(ESTIMATORS))
+    parser.add_argument("--log-noise", action="append", default=[], metavar="KEY=VALUE",
+                        help="the filters' noise, repeatable: sigma_v, sigma_g, sigma_r, sigma_b")  # fmt: skip
     args = parser.parse_args()
     options = {"backend": args.backend} if args.backend else {}
-    print(table(main(args.path, args.jobs, options, args.name)))
+    noise = dict(parse_option(text) for text in args.log_noise)
+    unknown = set(noise) - {f.name for f in dataclasses.fields(UTIAS_NOISE)}
+    if unknown:
+        parser.error(f"--log-noise: unknown name(s) {sorted(unknown)}")
+    rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise)
+    print(table(rows))

@@ -201,6 +201,7 @@ def test_the_kernels_threads_put_blas_on_one_thread(two_threads):
                 pytest.skip("needs a BLAS that threadpoolctl can set to two threads")
             make_parallel()
             assert _blas_threads(threadpoolctl) == [1] * len(_blas_threads(threadpoolctl))
+    kernel_threads.blas_on_one_thread.cache_clear()  # the context restored BLAS's limit: set it again for what follows
     kernel_threads.blas_on_one_thread()
 
 
