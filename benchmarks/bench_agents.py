@@ -13,11 +13,14 @@ peak memory (``peak_rss_mb``) is its own. ``--growth R`` measures how the hybrid
 time per particle grows from 1,000 to 10,000 particles: R runs of each size,
 alternating, on one thread and on every core, and the fastest run of each
 (this machine's timings move by tens of percent from run to run, and the
-fastest is the one least slowed by other load).
+fastest is the one least slowed by other load). ``--blas-own-threads`` leaves
+BLAS on its own threads (the compiled backend puts it on one,
+:func:`agents.fastslam.kernel_threads.blas_on_one_thread`), to measure what that
+limit is for.
 
 Run: ``python benchmarks/bench_agents.py [--particles 100 1000] [--backends numpy numba] [--big 10000] [--growth 3]
-[--name agents]``; writes benchmarks/results/local/<name>.json and prints a Markdown table. Run it on an
-idle machine.
+[--blas-own-threads] [--name agents]``; writes benchmarks/results/local/<name>.json and prints a Markdown
+table. Run it on an idle machine.
 """
 
 from __future__ import annotations
@@ -62,9 +65,22 @@ def time_loop(name: str, n_particles: int, backend: str, log: slam_env.EpisodeLo
     }
 
 
+_BLAS_OWN = "BENCH_AGENTS_BLAS_OWN_THREADS"
+
+
+def leave_blas_threads() -> None:
+    """Keep the backend from putting BLAS on one thread (``--blas-own-threads``): both places it reaches the limit
+    from."""
+    from agents.fastslam import kernel_threads, kernels
+
+    kernel_threads.blas_on_one_thread = kernels.blas_on_one_thread = lambda: False
+
+
 def _big_run(args: tuple[str, int, str, int]) -> dict:
     """A run in a fresh (spawned) process: its time and its peak resident memory."""
     name, n_particles, backend, threads = args
+    if os.environ.get(_BLAS_OWN) == "1":
+        leave_blas_threads()
     warm_up()
     row = time_loop(name, n_particles, backend, slam_env.simulate("paper41", "low", seed=0), threads)
     row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -121,8 +137,13 @@ if __name__ == "__main__":
     parser.add_argument("--big", type=int, nargs="*", default=[], help="hybrid particle counts run in a fresh process")
     parser.add_argument("--growth", type=int, default=0, metavar="R",
                         help="R alternating runs of the hybrid at 1,000 and 10,000 particles (numba)")  # fmt: skip
+    parser.add_argument("--blas-own-threads", action="store_true",
+                        help="leave BLAS on its own threads (to measure what the one-thread limit is for)")  # fmt: skip
     parser.add_argument("--name", default="agents", help="results file name (agents)")
     args = parser.parse_args()
+    if args.blas_own_threads:
+        leave_blas_threads()
+        os.environ[_BLAS_OWN] = "1"  # for the --big runs' spawned processes
     result = main(tuple(args.particles), tuple(args.backends), tuple(args.big), args.growth, args.name)
     print(f"numba kernels loaded in {result['compile_s']:.1f} s, compiled from an empty cache in "
           f"{result['first_compile_s']:.1f} s (neither in the figures below)\n")  # fmt: skip

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from agents.experiment.store import StoredExperiment, TaskKind, store_result, task_path
-from agents.fastslam.backend import set_kernel_threads
+from agents.fastslam.backend import limit_blas_threads, set_kernel_threads
 
 __all__ = ["DEFAULT_RUN_TIMEOUT_S", "DaskExecutor", "Executor", "LocalProcesses"]
 
@@ -116,6 +116,7 @@ class LocalProcesses:
     def run(self, kind: TaskKind, spec: StoredExperiment, out: Path, todo: list[tuple[str, int]]) -> Iterator[Path]:
         """Yield each task's run file as it is written (a failed task's too)."""
         context = multiprocessing.get_context("fork")
+        limit_blas_threads()  # here, once: the forked workers inherit it (and do not inspect the libraries again)
         queue = list(todo)
         running: dict[Any, tuple[str, int, float]] = {}  # worker process -> its task and start time
         try:

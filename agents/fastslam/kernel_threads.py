@@ -75,8 +75,9 @@ def blas_on_one_thread() -> bool:
     waiting threads then took the cores from the kernels' (``benchmarks/bench_agents.py``; the README's speed
     section has the figures). The particle arithmetic runs in the kernels, and what is left for BLAS is a few
     matrix-vector products per scan, so one BLAS thread is what the compiled backend wants. The limit goes
-    through threadpoolctl (installed with the ``numba`` extra); without it a ``RuntimeWarning`` says that BLAS
-    keeps its own threads.
+    through threadpoolctl (installed with the ``numba`` extra); without it, or when it fails, a ``RuntimeWarning``
+    says that BLAS keeps its own threads. The local executor calls this before it forks its workers, so that
+    they inherit the limit instead of each inspecting the process's libraries.
     """
     try:
         import threadpoolctl
@@ -85,7 +86,12 @@ def blas_on_one_thread() -> bool:
                       "from the compiled kernels' threads (pip install threadpoolctl)",
                       RuntimeWarning, stacklevel=2)  # fmt: skip
         return False
-    threadpoolctl.threadpool_limits(limits=1, user_api="blas")  # as a call, not a context: the limit stays
+    try:
+        threadpoolctl.threadpool_limits(limits=1, user_api="blas")  # as a call, not a context: the limit stays
+    except Exception as err:  # a BLAS that cannot be limited costs speed, not results: say so and go on
+        warnings.warn(f"threadpoolctl could not put BLAS on one thread ({err!r}); BLAS keeps its own threads",
+                      RuntimeWarning, stacklevel=2)  # fmt: skip
+        return False
     return True
 
 

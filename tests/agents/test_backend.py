@@ -217,6 +217,20 @@ def test_without_threadpoolctl_blas_keeps_its_threads_and_a_warning_says_so(monk
     kernel_threads.blas_on_one_thread.cache_clear()  # the next call, after the test, imports it again
 
 
+def test_a_blas_that_threadpoolctl_cannot_limit_is_named_in_a_warning_not_raised(monkeypatch):
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from agents.fastslam import kernel_threads
+
+    def refuse(**_):
+        raise OSError("no such symbol")
+
+    kernel_threads.blas_on_one_thread.cache_clear()
+    monkeypatch.setattr(threadpoolctl, "threadpool_limits", refuse)
+    with pytest.warns(RuntimeWarning, match=r"threadpoolctl could not put BLAS on one thread \(OSError"):
+        assert kernel_threads.blas_on_one_thread() is False
+    kernel_threads.blas_on_one_thread.cache_clear()  # the next call, after the test, limits BLAS again
+
+
 @pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])
 def test_set_kernel_threads_refuses_what_is_not_a_count(threads):
     with pytest.raises(ValueError, match="threads must be an integer >= 1"):
