@@ -24,12 +24,14 @@ to the cores), and a Dask task one thread: a cluster's parallelism is its worker
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import multiprocessing
 import multiprocessing.connection
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Iterator
@@ -37,7 +39,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from agents.experiment.store import StoredExperiment, TaskKind, store_result, task_path
-from agents.fastslam.backend import limit_blas_threads, set_kernel_threads
+from agents.fastslam.backend import set_kernel_threads
 
 __all__ = ["DEFAULT_RUN_TIMEOUT_S", "DaskExecutor", "Executor", "LocalProcesses"]
 
@@ -56,15 +58,46 @@ def _die_with_parent() -> None:
             pass
 
 
-#: The signals that stop an experiment. They are blocked while a worker is forked: a Ctrl-C that
-#: arrives during the fork would otherwise raise inside an at-fork hook (logging registers one), where
-#: Python prints and drops the KeyboardInterrupt, and the experiment would run on.
+#: The signals that stop an experiment. They are held back while a worker is forked (:func:`_stop_signals_held`):
+#: a Ctrl-C that arrives during the fork would otherwise raise inside an at-fork hook (logging registers one),
+#: where Python prints and drops the KeyboardInterrupt, and the experiment would run on.
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 def _block_stop_signals(block: bool) -> None:
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_BLOCK if block else signal.SIG_UNBLOCK, _STOP_SIGNALS)
+
+
+@contextlib.contextmanager
+def _stop_signals_held() -> Iterator[None]:
+    """Hold the stop signals back while a worker is forked and registered, and deliver them after.
+
+    Blocking them in this thread is not enough: another thread of the process (numba's, BLAS's) may take
+    the signal, and Python then runs its handler in this thread at the next chance, which can be inside an
+    at-fork hook, where the KeyboardInterrupt is printed and dropped. So, in the main thread, the handlers
+    are replaced by ones that only record the signal for the time of the fork, and a recorded signal is
+    raised again once the worker is registered and the handlers are back.
+    """
+    held: list[int] = []
+
+    def record(number: int, _frame: Any) -> None:
+        held.append(number)
+
+    previous: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():  # only the main thread may set handlers
+        for sig in _STOP_SIGNALS:
+            if signal.getsignal(sig) is not None:  # None: a handler not set from Python, which cannot be put back
+                previous[sig] = signal.signal(sig, record)
+    _block_stop_signals(True)
+    try:
+        yield
+    finally:
+        _block_stop_signals(False)  # a blocked signal is delivered here, to the recorder
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        if held:
+            signal.raise_signal(held[0])  # now to the handler the process had: KeyboardInterrupt for Ctrl-C
 
 
 class Executor(Protocol):
@@ -116,7 +149,6 @@ class LocalProcesses:
     def run(self, kind: TaskKind, spec: StoredExperiment, out: Path, todo: list[tuple[str, int]]) -> Iterator[Path]:
         """Yield each task's run file as it is written (a failed task's too)."""
         context = multiprocessing.get_context("fork")
-        limit_blas_threads()  # here, once: the forked workers inherit it (and do not inspect the libraries again)
         queue = list(todo)
         running: dict[Any, tuple[str, int, float]] = {}  # worker process -> its task and start time
         try:
@@ -125,12 +157,9 @@ class LocalProcesses:
                     group, index = queue.pop(0)
                     args = (kind, spec, group, index, out, max(1, _cores() // self.jobs))
                     worker = context.Process(target=_worker, args=args, daemon=True)
-                    _block_stop_signals(True)  # a stop arrives after the fork, once the worker is registered
-                    try:
+                    with _stop_signals_held():  # a stop arrives after the fork, once the worker is registered
                         worker.start()
                         running[worker] = (group, index, time.monotonic())
-                    finally:
-                        _block_stop_signals(False)
                 multiprocessing.connection.wait([w.sentinel for w in running], timeout=0.5)
                 for worker in list(running):
                     group, index, started = running[worker]

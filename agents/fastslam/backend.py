@@ -34,7 +34,6 @@ __all__ = [
     "compiled_steps",
     "default_backend",
     "kernel_threads",
-    "limit_blas_threads",
     "numba_available",
     "set_kernel_threads",
     "warm_up",
@@ -70,23 +69,11 @@ def kernel_threads() -> int:
     return int(numba.get_num_threads()) if PARALLEL_AVAILABLE else 1
 
 
-def limit_blas_threads() -> bool:
-    """Put BLAS on one thread for the process, once, when numba is installed (as the kernels' threads do;
-    :func:`agents.fastslam.kernel_threads.blas_on_one_thread`); True when BLAS is on one thread."""
-    if not numba_available():
-        return False
-    from agents.fastslam.kernel_threads import blas_on_one_thread
-
-    return blas_on_one_thread()
-
-
 def set_kernel_threads(threads: int) -> int:
     """Let the compiled kernels of the calling thread use at most ``threads`` threads; returns the number set.
 
     The local executor gives each of its ``--jobs`` workers its share of the cores, and a Dask task gets
-    one thread (a cluster's parallelism is its workers). Capped at numba's ``NUMBA_NUM_THREADS``. With numba
-    installed it also puts BLAS on one thread for the process (:func:`limit_blas_threads`), as the kernels'
-    first parallel call does: a caller of this function shares the cores among several workers or threads.
+    one thread (a cluster's parallelism is its workers). Capped at numba's ``NUMBA_NUM_THREADS``.
 
     Raises
     ------
@@ -99,7 +86,6 @@ def set_kernel_threads(threads: int) -> int:
         return 1
     import numba
 
-    limit_blas_threads()
     allowed = min(threads, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(allowed)
     return allowed

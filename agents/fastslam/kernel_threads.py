@@ -76,8 +76,8 @@ def blas_on_one_thread() -> bool:
     section has the figures). The particle arithmetic runs in the kernels, and what is left for BLAS is a few
     matrix-vector products per scan, so one BLAS thread is what the compiled backend wants. The limit goes
     through threadpoolctl (installed with the ``numba`` extra); without it, or when it fails, a ``RuntimeWarning``
-    says that BLAS keeps its own threads. The local executor calls this before it forks its workers, so that
-    they inherit the limit instead of each inspecting the process's libraries.
+    says that BLAS keeps its own threads. It is called at the kernels' first parallel call (in
+    ``CompiledSteps._threads``), so a process that never splits particles over threads keeps BLAS as it was.
     """
     try:
         import threadpoolctl

@@ -187,20 +187,21 @@ def _blas_threads(threadpoolctl) -> list[int]:
     return [pool["num_threads"] for pool in threadpoolctl.threadpool_info() if pool["user_api"] == "blas"]
 
 
-def test_the_kernels_threads_put_blas_on_one_thread(two_threads):
+def test_the_kernels_first_parallel_call_puts_blas_on_one_thread(two_threads):
     """OpenBLAS's threads keep spinning after a call and took the cores from the kernels' threads (at 10,000
-    particles); setting the kernels' threads, or their first parallel call, limits BLAS to one thread."""
+    particles); the kernels' first parallel call limits BLAS to one thread, a serial one does not."""
     threadpoolctl = pytest.importorskip("threadpoolctl")
     from agents.fastslam import kernel_threads
 
     compiled = CompiledSteps(Plan(*[CubatureRule()] * 4), BicycleModel(2.5), RangeBearingModel())
-    for make_parallel in (lambda: backend_module.set_kernel_threads(2), lambda: compiled._threads(np.zeros((1000, 3)))):
-        kernel_threads.blas_on_one_thread.cache_clear()
-        with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):  # restores the process's limit after
-            if not _blas_threads(threadpoolctl) or min(_blas_threads(threadpoolctl)) < 2:
-                pytest.skip("needs a BLAS that threadpoolctl can set to two threads")
-            make_parallel()
-            assert _blas_threads(threadpoolctl) == [1] * len(_blas_threads(threadpoolctl))
+    kernel_threads.blas_on_one_thread.cache_clear()
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):  # restores the process's limit after
+        if not _blas_threads(threadpoolctl) or min(_blas_threads(threadpoolctl)) < 2:
+            pytest.skip("needs a BLAS that threadpoolctl can set to two threads")
+        compiled._threads(np.zeros((backend_module.PARALLEL_MIN_PARTICLES - 1, 3)))  # serial: BLAS untouched
+        assert min(_blas_threads(threadpoolctl)) == 2
+        compiled._threads(np.zeros((1000, 3)))
+        assert _blas_threads(threadpoolctl) == [1] * len(_blas_threads(threadpoolctl))
     kernel_threads.blas_on_one_thread.cache_clear()  # the context restored BLAS's limit: set it again for what follows
     kernel_threads.blas_on_one_thread()
 

@@ -184,9 +184,18 @@ def _sleep_task(spec, group, index):
 
 
 @pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
-def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, monkeypatch):
-    """Ctrl-C while a worker is being forked is delivered after the worker is registered, so it is killed."""
+@pytest.mark.parametrize("other_thread", [False, True])
+def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, monkeypatch, other_thread):
+    """Ctrl-C while a worker is being forked is delivered after the worker is registered, so it is killed; also
+    when another thread of the process (as numba's or BLAS's) takes the signal, which the main thread's mask
+    does not hold back."""
     import multiprocessing.context
+    import threading
+
+    if other_thread:
+        done = threading.Event()
+        helper = threading.Thread(target=done.wait, daemon=True)  # SIGINT unblocked there
+        helper.start()
 
     from agents.experiment.executor import LocalProcesses
     from agents.experiment.store import TaskKind
@@ -207,6 +216,9 @@ def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, m
         time.sleep(0.05)
     assert len(started) == 1 and not _alive(started[0])
     assert time.monotonic() - begun < 10  # stopped at once, not after the task's 60 s
+    if other_thread:
+        done.set()
+        helper.join()
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
@@ -230,41 +242,6 @@ def test_each_local_worker_gets_its_share_of_the_cores_for_the_kernels(tmp_path,
     seen = {int((tmp_path / f"threads_{i}").read_text()) for i in range(2)}
     cap = numba.config.NUMBA_NUM_THREADS if kernels.PARALLEL_AVAILABLE else 1  # numba's own limit
     assert seen == {min(max(1, executor._cores() // jobs), cap)}
-
-
-def test_local_workers_inherit_blas_on_one_thread_from_the_parent(tmp_path, tiny_scenario, monkeypatch):
-    """The parent limits BLAS before it forks, so a worker neither inspects the libraries again nor runs BLAS on
-    threads that would take the cores from its kernels'."""
-    threadpoolctl = pytest.importorskip("threadpoolctl")
-    pytest.importorskip("numba")
-    from agents.experiment.executor import LocalProcesses
-    from agents.experiment.store import TaskKind
-    from agents.experiment.sweep import SWEEP_TASKS, SweepSpec, compute_sweep_task
-    from agents.fastslam import kernel_threads
-
-    limit = threadpoolctl.threadpool_limits
-
-    def recording_limit(**kwargs):
-        with open(tmp_path / "limited_in", "a") as f:
-            f.write(f"{os.getpid()}\n")
-        return limit(**kwargs)
-
-    def blas_in_the_worker(spec, group, index):
-        threads = [pool["num_threads"] for pool in threadpoolctl.threadpool_info() if pool["user_api"] == "blas"]
-        (tmp_path / "worker_blas_threads").write_text(str(max(threads, default=1)))
-        return compute_sweep_task(spec, group, index)
-
-    spec = SweepSpec(plans=("LLLL",), scenarios=(tiny_scenario,), noise=("low",), particles=(5,), runs=1)
-    monkeypatch.setattr(threadpoolctl, "threadpool_limits", recording_limit)
-    kernel_threads.blas_on_one_thread.cache_clear()
-    with limit(limits=2, user_api="blas"):  # BLAS on two threads before the run
-        list(LocalProcesses(jobs=1).run(TaskKind(blas_in_the_worker, SWEEP_TASKS.failure), spec, tmp_path / "out",
-                                        spec.tasks()))  # fmt: skip
-    monkeypatch.undo()
-    kernel_threads.blas_on_one_thread.cache_clear()  # the context restored BLAS's limit: set it again
-    kernel_threads.blas_on_one_thread()
-    assert (tmp_path / "limited_in").read_text().split() == [str(os.getpid())]  # the parent only
-    assert (tmp_path / "worker_blas_threads").read_text() == "1"
 
 
 FLAKY = """
