@@ -127,17 +127,17 @@ def _start(tmp_path: Path, scenario: str, plugin: Path, out: Path) -> subprocess
     return subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
-#: The two stop tests below failed about half of the suite runs from a cold numba cache on this machine on
-#: 2026-12-17, at c9b39e3 too (before any change of that day): a stop that never reached the parent. The cause
-#: is not found (it did not reproduce with the failing task instrumented); they run again before they fail.
-SIGNAL_FLAKE = pytest.mark.flaky(reruns=2)
+#: A shell that starts a command in the background without job control makes it ignore SIGINT, and a
+#: Ctrl-C cannot stop what ignores it: the tests that send SIGINT are skipped there instead of failing.
+SIGINT_IGNORED = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
 
-@SIGNAL_FLAKE
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
 def test_interruption_stops_promptly_keeps_what_finished_and_resumes(tmp_path, tiny_scenario, plugin, how):
+    if how == signal.SIGINT and SIGINT_IGNORED:
+        pytest.skip("SIGINT is ignored here (a background job without job control)")
     out = tmp_path / "out"
     process = _start(tmp_path, tiny_scenario, plugin, out)
     deadline = time.monotonic() + 120
@@ -190,7 +190,11 @@ def _sleep_task(spec, group, index):
     time.sleep(60)
 
 
-@SIGNAL_FLAKE
+# It failed 2 of 8 suite runs from a cold numba cache on 2026-12-17, once at c9b39e3 (before that day's
+# changes): the Ctrl-C did not reach the parent and the worker ended early; not reproduced with the failure
+# instrumented, cause not found. It runs again before it fails.
+@pytest.mark.flaky(reruns=2)
+@pytest.mark.skipif(SIGINT_IGNORED, reason="SIGINT is ignored here (a background job without job control)")
 @pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
 @pytest.mark.parametrize("other_thread", [False, True])
 def test_a_stop_during_the_fork_still_stops_and_kills_the_new_worker(tmp_path, monkeypatch, other_thread):
