@@ -2,9 +2,19 @@
 estimators (100 particles), with known and with estimated (ML) association.
 
 Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]
-[--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]``;
-writes benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
-``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``).
+[--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]
+[--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--true-path]``; writes
+benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
+``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``);
+``--option`` sets estimator settings (as ``slam-run --option``); ``--seeds`` are the estimators' seeds
+(default 1, slam-run's), and the table's per-robot ATEs are their means. ``--true-path`` is a
+diagnostic of mapping alone: after every prediction each particle's pose is set to the motion
+capture's (interpolated over its gaps), so the map's errors are the association's and the landmark
+management's; with ``fastslam1`` the pose stays there, FastSLAM 2.0's proposal moves it off again.
+
+The script also prints each robot's detection probability: the share of the scans in which a
+landmark that the true pose puts in the camera's view (the existence counters' 95% margin) is
+detected.
 """
 
 from __future__ import annotations
@@ -13,6 +23,7 @@ import argparse
 import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from _results import save_result
@@ -20,44 +31,91 @@ from _results import save_result
 from agents.experiment.options import parse_option
 from agents.experiment.plugins import resolve_agent
 from agents.replay import replay
-from slam_env.datasets import UTIAS_NOISE, load_utias
+from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, load_utias
+from slam_env.geometry import wrap_angle
 
 DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "utias_mrclam" / "MRCLAM_Dataset6"
 ESTIMATORS = ("deadreckoning", "fastslam2", "ufastslam", "hybrid")
 ASSOCIATIONS = ("known", "ml")
 
 
-def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict]) -> list[dict]:
-    path, robot, options, associations, estimators, noise = task
+def detection_probability(log: Any) -> float:
+    """The share of (scan, landmark) pairs with the landmark in view from the true pose that detect it."""
+    pose = log.true_poses[log.scan_steps]
+    ok = np.isfinite(pose).all(axis=1)
+    offset = log.true_landmarks[None, :, :] - pose[:, None, :2]
+    ranges = np.hypot(offset[..., 0], offset[..., 1])
+    bearings = wrap_angle(np.arctan2(offset[..., 1], offset[..., 0]) - pose[:, None, 2])
+    in_view = (ranges < 0.95 * UTIAS_SENSOR.max_range) & (np.abs(bearings) < 0.475 * UTIAS_SENSOR.field_of_view)
+    detected = np.zeros_like(in_view)
+    scan = np.repeat(np.arange(log.n_scans), np.diff(log.scan_offsets))
+    known = log.scan_true_ids >= 0
+    detected[scan[known], log.scan_true_ids[known]] = True
+    return float((detected & in_view)[ok].sum() / in_view[ok].sum())
+
+
+def pin_to_truth(agent: Any, log: Any) -> None:
+    """Diagnostic (``--true-path``): after each prediction, every particle's pose is the true one."""
+    truth = log.true_poses.copy()
+    steps = np.arange(len(truth))
+    ok = np.isfinite(truth).all(axis=1)
+    truth[:, :2] = np.column_stack([np.interp(steps, steps[ok], truth[ok, c]) for c in range(2)])
+    truth[:, 2] = wrap_angle(np.interp(steps, steps[ok], np.unwrap(truth[ok, 2])))
+    step = {"k": -1}
+    observe, pose_step = agent.observe, agent.pose_step
+    predict = pose_step.predict
+
+    def observe_step(obs: Any) -> None:
+        step["k"] += 1
+        observe(obs)
+
+    def predict_to_truth(ps: Any, *args: Any) -> None:
+        predict(ps, *args)
+        ps.poses[:] = truth[step["k"]]
+
+    agent.observe, pose_step.predict = observe_step, predict_to_truth
+
+
+def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool]) -> list[dict]:
+    path, robot, options, associations, estimators, noise, seeds, true_path = task
     log = load_utias(path, robot, noise=dataclasses.replace(UTIAS_NOISE, **noise))
+    if true_path:
+        log = dataclasses.replace(log, initial_pose=log.true_poses[np.isfinite(log.true_poses).all(axis=1)][0])
     rows = []
     for association in associations:
         for name in estimators:
             if name == "deadreckoning" and association != "known":
                 continue
-            agent = resolve_agent(name)(log, 100, 1, association, options if name != "deadreckoning" else None)
-            result = replay(agent, log)  # slam-run's estimator seed 1
-            m = result.metrics()
-            rows.append(
-                {
-                    "robot": robot,
-                    "estimator": name,
-                    "association": association,
-                    "ate_m": m.get("ate_m"),
-                    "landmark_rmse_m": m["aligned_landmark_rmse_m"],  # both after the path's rigid alignment
-                    "map_ospa_m": m["aligned_map_ospa_m"],
-                    "landmarks": int(m["landmarks"]),
-                    "wall_time_s": m["wall_time_s"],
-                    "log_duration_s": float(log.times[-1]),
-                }
-            )
+            for seed in seeds if name != "deadreckoning" else seeds[:1]:
+                agent = resolve_agent(name)(log, 100, seed, association, options if name != "deadreckoning" else None)
+                if true_path and name != "deadreckoning":
+                    pin_to_truth(agent, log)
+                m = replay(agent, log).metrics()
+                rows.append(
+                    {
+                        "robot": robot,
+                        "seed": seed,
+                        "estimator": name,
+                        "association": association,
+                        "detection_probability": detection_probability(log),
+                        "ate_m": m.get("ate_m"),
+                        "landmark_rmse_m": m["aligned_landmark_rmse_m"],  # both after the path's rigid alignment
+                        "map_ospa_m": m["aligned_map_ospa_m"],
+                        "landmarks": int(m["landmarks"]),
+                        "wall_time_s": m["wall_time_s"],
+                        "log_duration_s": float(log.times[-1]),
+                    }
+                )
     return rows
 
 
 def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, name: str = "utias",
          associations: tuple[str, ...] = ASSOCIATIONS, estimators: tuple[str, ...] = ESTIMATORS,
-         noise: dict | None = None) -> list[dict]:  # fmt: skip
-    tasks = [(str(path), k, dict(options or {}), associations, estimators, dict(noise or {})) for k in range(1, 6)]
+         noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False) -> list[dict]:  # fmt: skip
+    tasks = [
+        (str(path), k, dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path)
+        for k in range(1, 6)
+    ]
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, tasks) for r in part]
     save_result(name, rows, indent=1)
@@ -65,23 +123,32 @@ def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, 
 
 
 def table(rows: list[dict]) -> str:
+    """The README's table; with several seeds the per-robot ATEs are means over them, and the worst run's is added."""
+    seeds = sorted({r.get("seed", 1) for r in rows})
+    worst = len(seeds) > 1
     lines = [
-        "| estimator | association | ATE [m], robots 1-5 | mean ATE [m] | landmark RMSE [m] (map OSPA for ml) | "
-        "wall time per robot [s] |",
-        "|---|---|---|---:|---:|---:|",
+        "| estimator | association | ATE [m], robots 1-5 | mean ATE [m] | "
+        + ("worst run's ATE [m] | " if worst else "")
+        + "landmark RMSE [m] (map OSPA for ml) | wall time per robot [s] |",
+        "|---|---|---|---:|" + ("---:|" if worst else "") + "---:|---:|",
     ]
     for association in dict.fromkeys(r["association"] for r in rows):
         for name in dict.fromkeys(r["estimator"] for r in rows):
             sel = [r for r in rows if r["estimator"] == name and r["association"] == association]
             if not sel:
                 continue
-            ate = [r["ate_m"] for r in sel]
+            robots = sorted({r["robot"] for r in sel})
+            ate = [np.mean([r["ate_m"] for r in sel if r["robot"] == k]) for k in robots]
             key = "landmark_rmse_m" if association == "known" else "map_ospa_m"
             lm = np.mean([r[key] for r in sel])
             lines.append(
-                f"| {name} | {association} | {', '.join(f'{a:.2f}' for a in ate)} | {np.mean(ate):.3f} | {lm:.3f} "
-                f"| {np.mean([r['wall_time_s'] for r in sel]):.1f} |"
+                f"| {name} | {association} | {', '.join(f'{a:.2f}' for a in ate)} | {np.mean(ate):.3f} | "
+                + (f"{max(r['ate_m'] for r in sel):.2f} | " if worst else "")
+                + f"{lm:.3f} | {np.mean([r['wall_time_s'] for r in sel]):.1f} |"
             )
+    detection = {r["robot"]: r["detection_probability"] for r in rows}
+    shares = ", ".join(f"{detection[k]:.2f}" for k in sorted(detection))
+    lines.append(f"\ndetection probability per scan in view, robots {shares}")
     return "\n".join(lines)
 
 
@@ -92,14 +159,21 @@ if __name__ == "__main__":
     parser.add_argument("--backend", choices=["numpy", "numba"], help="the filters' backend (default: theirs)")
     parser.add_argument("--name", default="utias", help="results file name")
     parser.add_argument("--associations", nargs="+", choices=["known", "ml", "jcbb"], default=list(ASSOCIATIONS))
-    parser.add_argument("--estimators", nargs="+", choices=list(ESTIMATORS), default=list(ESTIMATORS))
+    parser.add_argument("--estimators", nargs="+", choices=[*ESTIMATORS, "fastslam1"], default=list(ESTIMATORS))
     parser.add_argument("--log-noise", action="append", default=[], metavar="KEY=VALUE",
                         help="the filters' noise, repeatable: sigma_v, sigma_g, sigma_r, sigma_b")  # fmt: skip
+    parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an estimator setting, repeatable (as slam-run --option): miss_penalty=0.3")  # fmt: skip
+    parser.add_argument("--seeds", nargs="+", type=int, default=[1], help="the estimators' seeds (default 1)")
+    parser.add_argument("--true-path", action="store_true", help="diagnostic: pin every particle to the true pose")
     args = parser.parse_args()
-    options = {"backend": args.backend} if args.backend else {}
+    options = dict(parse_option(text) for text in args.option)
+    if args.backend:
+        options["backend"] = args.backend
     noise = dict(parse_option(text) for text in args.log_noise)
     unknown = set(noise) - {f.name for f in dataclasses.fields(UTIAS_NOISE)}
     if unknown:
         parser.error(f"--log-noise: unknown name(s) {sorted(unknown)}")
-    rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise)
+    rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
+                tuple(args.seeds), args.true_path)  # fmt: skip
     print(table(rows))

@@ -194,6 +194,8 @@ CASES: list[tuple[str, Callable, type, str]] = [
     ("make max drift 0", lambda: make(max_revisit_drift=0.0), ValueError, "max_revisit_drift"),
     ("make keep_after 0", lambda: make(keep_after=0.0), ValueError, "keep_after"),
     ("make divergence fraction", lambda: make(divergence_fraction=0.0), ValueError, "divergence_fraction"),
+    ("make miss_penalty negative", lambda: make(miss_penalty=-0.1), ValueError, "miss_penalty"),
+    ("make miss_penalty nan", lambda: make(miss_penalty=float("nan")), ValueError, "miss_penalty"),
     ("make report_after negative", lambda: make(report_after=-1), ValueError, "report_after"),
     ("make no model", lambda: agents.make("hybrid"), ValueError, "motion_model"),
     ("make bad source", lambda: agents.make("hybrid", 42), TypeError, "source"),

@@ -1,4 +1,4 @@
-"""Landmark existence counters for estimated association: +1 matched, -1 expected in view but missed."""
+"""Landmark existence counters for estimated association: +1 matched, -``miss_penalty`` expected in view but missed."""
 
 from __future__ import annotations
 
@@ -31,13 +31,22 @@ class ExistenceCounters:
     keep_after : float
         A landmark whose counter has reached this value is established: its
         counter no longer falls and it is never removed (``inf``: none is).
+    miss_penalty : float
+        What a miss in view takes off the counter (a match adds 1); below 1 for
+        a sensor that often misses what is in view
+        (:attr:`agents.FastSLAMSettings.miss_penalty`).
     """
 
     def __init__(
-        self, model: RangeBearingModel, sensor_range: float, field_of_view: float, keep_after: float = np.inf
+        self,
+        model: RangeBearingModel,
+        sensor_range: float,
+        field_of_view: float,
+        keep_after: float = np.inf,
+        miss_penalty: float = 1.0,
     ) -> None:
         self.model, self.sensor_range, self.field_of_view = model, float(sensor_range), float(field_of_view)
-        self.keep_after = float(keep_after)
+        self.keep_after, self.miss_penalty = float(keep_after), float(miss_penalty)
 
     def update(
         self, ps: ParticleSet, matched: np.ndarray, ambiguous: np.ndarray, drifting: np.ndarray, scan: int
@@ -62,7 +71,7 @@ class ExistenceCounters:
         miss = in_view & unseen
         before = ps.existence[:, cols]
         tentative_unconfirmed = unseen & (before == 1)
-        counter = before + hit.astype(np.int32) - miss.astype(np.int32)
+        counter = before + hit - self.miss_penalty * miss
         established = before >= self.keep_after
         ps.existence[:, cols] = np.where(established, np.maximum(counter, before), counter)
         ps.exists[:, cols] = exists & (((counter >= 0) & ~tentative_unconfirmed) | established)

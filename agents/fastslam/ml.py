@@ -85,7 +85,9 @@ class MaximumLikelihoodAssociation:
         """The gates, existence counters and (with a pose covariance to form it from) the revisit drift;
         ``compiled`` runs the search window's kernel (:mod:`agents.fastslam.backend`)."""
         drift = RevisitDrift(settings.max_revisit_drift) if settings.revisit_drift and keeps_pose_covariance else None
-        existence = ExistenceCounters(model, settings.sensor_range, settings.field_of_view, settings.keep_after)
+        existence = ExistenceCounters(
+            model, settings.sensor_range, settings.field_of_view, settings.keep_after, settings.miss_penalty
+        )
         noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,

@@ -31,8 +31,8 @@ class ParticleSet:
         Which landmark slots each particle holds. With known association the
         slot is the landmark id and every row is the same; with estimated
         association particles hold different landmarks.
-    existence : ndarray of int32, shape (N, M)
-        Existence counter of each landmark (matched minus expected-but-missed).
+    existence : ndarray, shape (N, M)
+        Existence counter of each landmark (matches minus ``miss_penalty`` per expected-but-missed scan).
     last_seen : ndarray of int32, shape (N, M)
         The scan (counted from 1) in which each landmark was last matched.
     """
@@ -56,7 +56,7 @@ class ParticleSet:
             landmark_means=np.zeros((n, capacity, 2)),
             landmark_covs=np.zeros((n, capacity, 2, 2)),
             exists=np.zeros((n, capacity), dtype=bool),
-            existence=np.zeros((n, capacity), dtype=np.int32),
+            existence=np.zeros((n, capacity)),
             last_seen=np.zeros((n, capacity), dtype=np.int32),
         )
 
@@ -79,7 +79,7 @@ class ParticleSet:
         self.landmark_means = np.concatenate([self.landmark_means, np.zeros((self.n, grow, 2))], axis=1)
         self.landmark_covs = np.concatenate([self.landmark_covs, np.zeros((self.n, grow, 2, 2))], axis=1)
         self.exists = np.concatenate([self.exists, np.zeros((self.n, grow), dtype=bool)], axis=1)
-        self.existence = np.concatenate([self.existence, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
+        self.existence = np.concatenate([self.existence, np.zeros((self.n, grow))], axis=1)
         self.last_seen = np.concatenate([self.last_seen, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
 
     def free_slots(self, rows: np.ndarray) -> np.ndarray:

@@ -98,6 +98,14 @@ class FastSLAMSettings:
         value is established and never removed (occlusion and a detector's
         misses on a real log would otherwise delete it); ``inf``: every
         landmark can be removed.
+    miss_penalty : float
+        ML association: what a scan that misses a landmark it expected in
+        view takes off the landmark's existence counter (a match adds 1). 1
+        suits a sensor that detects what is in view. With detection
+        probability p_D per scan, a real landmark's counter drifts by
+        p_D - (1 - p_D) * miss_penalty per scan in view, so it must stay below
+        p_D / (1 - p_D) for real landmarks to survive (UTIAS MRCLAM's cameras:
+        p_D 0.28-0.37 against the ground truth, ``benchmarks/bench_utias.py``).
     report_after : int
         ML association: the map estimate reports a landmark once its existence
         counter has reached this value (0: every landmark the particle holds).
@@ -139,6 +147,7 @@ class FastSLAMSettings:
     sensor_range: float = math.inf
     field_of_view: float = 2 * math.pi
     keep_after: float = math.inf
+    miss_penalty: float = 1.0
     report_after: int = 0
     divergence_window: int = 50
     divergence_fraction: float = 0.45
@@ -187,6 +196,7 @@ class FastSLAMSettings:
             "sensor_range",
             "field_of_view",
             "keep_after",
+            "miss_penalty",
             "divergence_fraction",
         ):
             put(name, _number(getattr(self, name), name))
@@ -210,6 +220,8 @@ class FastSLAMSettings:
             raise ValueError(f"max_revisit_drift must be a positive distance [m], got {self.max_revisit_drift!r}")
         if not self.keep_after >= 1:
             raise ValueError(f"keep_after must be >= 1 (or inf), got {self.keep_after!r}")
+        if not (math.isfinite(self.miss_penalty) and self.miss_penalty >= 0):
+            raise ValueError(f"miss_penalty must be a finite number >= 0, got {self.miss_penalty!r}")
         if not 0.0 < self.divergence_fraction <= 1.0:
             raise ValueError(f"divergence_fraction must be in (0, 1], got {self.divergence_fraction!r}")
         if not self.sensor_range > 0 or not self.field_of_view > 0:

@@ -253,6 +253,24 @@ def test_established_landmarks_are_kept_when_unseen():
         assert bool(ps.exists[:, 0].all()) == survives
 
 
+def test_a_lower_miss_penalty_keeps_a_landmark_the_sensor_often_misses():
+    # seen in one scan of three (a detection probability of 1/3, about MRCLAM's): with the full
+    # penalty the counter falls by 1 every three scans and the landmark goes; with 0.3 it grows
+    counters = {}
+    for penalty in (1.0, 0.3):
+        est = make_ml(n=4, miss_penalty=penalty)
+        ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+        ps.existence[:, 0] = 2
+        for scan in range(9):
+            if scan % 3 == 0:
+                est.update(np.array([-1]), np.array([10.0]), np.array([0.0]))
+            else:
+                est.update(np.array([-1]), np.array([10.0]), np.array([2.5]))  # only something far away
+        counters[penalty] = ps.existence[:, 0].copy() if ps.exists[:, 0].all() else None
+    assert counters[1.0] is None
+    np.testing.assert_allclose(counters[0.3], 2 + 3 * (1 - 2 * 0.3))
+
+
 def test_report_after_leaves_unconfirmed_landmarks_out_of_the_map():
     est = make_ml(n=4, report_after=2)
     ps = _planted(est, [[10.0, 0.0], [0.0, 10.0]], [np.eye(2) * 0.01] * 2, [20, 20])
