@@ -48,6 +48,7 @@ def one_seed(task: tuple[int, int, int, dict]) -> dict:
             "landmarks": result.landmark_count,
             "diverged": bool(result.diagnostics.get("diverged", False)),
             "gate_failure_share_max": result.diagnostics.get("gate_failure_share_max"),
+            "nis_window_max": result.diagnostics.get("nis_window_max"),
             "wall_time_s": result.wall_time_s,
         }
     out["final_ratio_ml_known"] = out["ml"]["final_position_error_m"] / out["known"]["final_position_error_m"]

@@ -90,7 +90,8 @@ def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict
                 agent = resolve_agent(name)(log, 100, seed, association, options if name != "deadreckoning" else None)
                 if true_path and name != "deadreckoning":
                     pin_to_truth(agent, log)
-                m = replay(agent, log).metrics()
+                result = replay(agent, log)
+                m = result.metrics()
                 rows.append(
                     {
                         "robot": robot,
@@ -101,6 +102,9 @@ def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict
                         "ate_m": m.get("ate_m"),
                         "landmark_rmse_m": m["aligned_landmark_rmse_m"],  # both after the path's rigid alignment
                         "map_ospa_m": m["aligned_map_ospa_m"],
+                        "diverged": bool(result.diagnostics.get("diverged", False)),
+                        "gate_failure_share_max": result.diagnostics.get("gate_failure_share_max"),
+                        "nis_window_max": result.diagnostics.get("nis_window_max"),
                         "landmarks": int(m["landmarks"]),
                         "wall_time_s": m["wall_time_s"],
                         "log_duration_s": float(log.times[-1]),

@@ -46,6 +46,7 @@ def one_run(task: tuple) -> dict:
         "scans": log.n_scans,
         "diverged": bool(result.diagnostics.get("diverged", False)),
         "gate_failure_share_max": result.diagnostics.get("gate_failure_share_max"),
+        "nis_window_max": result.diagnostics.get("nis_window_max"),
     }
 
 

@@ -94,8 +94,8 @@ class ScanAssociation(Protocol):
         """The slots where the particles ``rows`` start a landmark (the arrays may grow)."""
         ...
 
-    def close(self) -> None:
-        """Bookkeeping after the scan's weights are applied."""
+    def close(self, nis: float) -> None:
+        """Bookkeeping after the scan's weights are applied; ``nis`` is the scan's NIS (NaN when not computed)."""
         ...
 
 
@@ -104,6 +104,11 @@ class Association(Protocol):
 
     name: str
     supports_exact_weight: bool
+
+    @property
+    def watches_nis(self) -> bool:
+        """Whether :meth:`ScanAssociation.close` needs the scan's NIS (the filter computes it then)."""
+        ...
 
     def reset(self) -> None:
         """A new episode."""
@@ -139,6 +144,7 @@ class KnownAssociation:
     name = "known"
     #: FastSLAM 2.0's exact weight needs every particle to re-observe the same landmark
     supports_exact_weight = True
+    watches_nis = False
 
     @classmethod
     def from_settings(
@@ -201,7 +207,7 @@ class _KnownScan:
         """The id's slot (known association allocates nothing)."""
         return slots
 
-    def close(self) -> None:
+    def close(self, nis: float) -> None:
         """Nothing to keep across scans."""
         pass
 

@@ -232,12 +232,13 @@ class FastSLAM:
             if decision.weight_rows.size:
                 log_w[decision.weight_rows] += decision.weight_terms
             decisions.append((k, decision))
-        if self.settings.record_nis:
+        nis = math.nan
+        if self.settings.record_nis or self.association.watches_nis:
             weights = self._normalised_weights(ps)
             found = [(d.rows[UPDATE], d.slots[d.rows[UPDATE]], z[k]) for k, d in decisions if d.rows[UPDATE].size]
-            self.nis_history.append(
-                scan_nis(ps, found, predicted, weights, self.measurement_model, self.measurement_noise_cov)
-            )
+            nis = scan_nis(ps, found, predicted, weights, self.measurement_model, self.measurement_noise_cov)
+            if self.settings.record_nis:
+                self.nis_history.append(nis)
         # the landmarks every particle re-observed, for the exact weight
         reobserved = [(int(d.slots[0]), z[k]) for k, d in decisions if d.rows[UPDATE].size == ps.n]
         log_w = self.pose_step.draw(ps, self.rng, predicted, reobserved, log_w)
@@ -264,7 +265,7 @@ class FastSLAM:
         if not np.all(np.isfinite(ps.log_weights)):
             raise FloatingPointError(f"{self.name}: non-finite particle log-weights after a scan")
         ps.log_weights -= ps.log_weights.max()  # keep them near 0; only differences matter
-        scan.close()
+        scan.close(nis)
         ess, resampled = maybe_resample(ps, self.rng, self.settings.resample_threshold, self.settings.resampler)
         self.ess_history.append(ess)
         self.resample_count += int(resampled)

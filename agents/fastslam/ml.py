@@ -89,7 +89,7 @@ class MaximumLikelihoodAssociation:
             model, settings.sensor_range, settings.field_of_view, settings.keep_after, settings.miss_penalty
         )
         noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
-        guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction)
+        guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction, settings.divergence_nis)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
                    settings.report_after)  # fmt: skip
         made.compiled = compiled
@@ -116,6 +116,11 @@ class MaximumLikelihoodAssociation:
         self.new_landmark_log_likelihood = float(
             -0.5 * self.gate_new - LOG_2PI - 0.5 * math.log(np.linalg.det(measurement_noise_cov))
         )
+
+    @property
+    def watches_nis(self) -> bool:
+        """The divergence guard watches the scans' NIS unless its limit is infinite."""
+        return math.isfinite(self.guard.nis_limit)
 
     def reset(self) -> None:
         """A new episode: the scan count, the divergence guard and the revisit drift restart."""
@@ -276,8 +281,9 @@ class _MLScan:
         self.matched[rows, slots] = True
         return slots
 
-    def close(self) -> None:
-        """Existence counters, the revisit drift's prefix sums and the divergence guard, after the weights."""
+    def close(self, nis: float) -> None:
+        """Existence counters, the revisit drift's prefix sums and the divergence guard (with the scan's
+        ``nis``), after the weights."""
         ps, owner = self.ps, self.owner
         capacity = ps.capacity
         owner.existence.update(
@@ -290,4 +296,4 @@ class _MLScan:
         if owner.drift is not None:
             owner.drift.record(ps, self.predicted_covs, owner.scan)
         w = ps.weights()
-        owner.guard.observe(float(w @ self.failed), float(w @ self.nearby), owner.scan)
+        owner.guard.observe(float(w @ self.failed), float(w @ self.nearby), owner.scan, nis)

@@ -112,13 +112,23 @@ class FastSLAMSettings:
     divergence_window : int
         ML association: the run is flagged as diverged when, over this many
         consecutive scans, more than ``divergence_fraction`` of the
-        measurements that had a mapped landmark nearby failed the gates.
+        measurements that had a mapped landmark nearby failed the gates, or
+        the mean NIS of the re-observed measurements exceeded
+        ``divergence_nis`` (:class:`agents.fastslam.divergence.DivergenceGuard`).
     divergence_fraction : float
         0.45, from measured shares: healthy runs stayed at or below 0.37
         (Victoria Park, whole log) and 0.34 (paper41, high noise, clutter); the
         two ML runs of ``benchmarks/bench_long_runs.py`` that drift 48-60 m over
         10 laps reach 0.47 and 0.51; a sensor turned by 90 degrees mid-run, 0.9.
         A heuristic with a narrow margin: read the flag as a warning.
+    divergence_nis : float
+        200, from measured 50-scan means of the NIS (2 for a consistent
+        filter): at most 10.5 in the healthy 10-lap paper41 runs (high noise,
+        ``gate_accept`` 9.21 or 13.8) and 9.3 on Victoria Park, 250-362 in the
+        10-lap ML runs that drift 50-75 m. On UTIAS MRCLAM, whose ML maps
+        merge landmarks, 21-640. ``inf`` turns it off and saves the NIS's
+        cost (a two-lap paper41 hybrid run with ML association, 100
+        particles: 3.83 s without, 4.16 s with).
     backend : {"numba", "numpy"}
         Where the slots' arithmetic runs: compiled kernels (the default when
         numba is installed) or the numpy reference; both draw the same random
@@ -151,6 +161,7 @@ class FastSLAMSettings:
     report_after: int = 0
     divergence_window: int = 50
     divergence_fraction: float = 0.45
+    divergence_nis: float = 200.0
     backend: str = dataclasses.field(default_factory=default_backend)
     record_nis: bool = False
 
@@ -198,6 +209,7 @@ class FastSLAMSettings:
             "keep_after",
             "miss_penalty",
             "divergence_fraction",
+            "divergence_nis",
         ):
             put(name, _number(getattr(self, name), name))
         for name in ("exact_weight", "revisit_drift", "record_nis"):
@@ -222,6 +234,8 @@ class FastSLAMSettings:
             raise ValueError(f"keep_after must be >= 1 (or inf), got {self.keep_after!r}")
         if not (math.isfinite(self.miss_penalty) and self.miss_penalty >= 0):
             raise ValueError(f"miss_penalty must be a finite number >= 0, got {self.miss_penalty!r}")
+        if not self.divergence_nis > 0:  # also rejects NaN; np.inf turns the NIS test off
+            raise ValueError(f"divergence_nis must be a positive NIS (or inf), got {self.divergence_nis!r}")
         if not 0.0 < self.divergence_fraction <= 1.0:
             raise ValueError(f"divergence_fraction must be in (0, 1], got {self.divergence_fraction!r}")
         if not self.sensor_range > 0 or not self.field_of_view > 0:

@@ -280,7 +280,11 @@ def test_report_after_leaves_unconfirmed_landmarks_out_of_the_map():
 
 
 @pytest.mark.slow
-def test_a_run_made_to_diverge_is_flagged():
+@pytest.mark.parametrize(
+    ("guard", "sign"),
+    [({}, "failed the gates"), ({"divergence_fraction": 1.0}, "NIS")],  # a share can never exceed 1: NIS alone
+)
+def test_a_run_made_to_diverge_is_flagged(guard, sign):
     import dataclasses
     import warnings
 
@@ -291,7 +295,11 @@ def test_a_run_made_to_diverge_is_flagged():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         clean = agents.replay(agents.for_log("hybrid", log, n_particles=20, seed=1, association="ml"), log)
-        diverged = agents.replay(agents.for_log("hybrid", broken, n_particles=20, seed=1, association="ml"), broken)
+        diverged = agents.replay(
+            agents.for_log("hybrid", broken, n_particles=20, seed=1, association="ml", **guard), broken
+        )
     assert not clean.diagnostics["diverged"] and clean.diagnostics["gate_failure_share_max"] < 0.2
+    assert clean.diagnostics["nis_window_max"] < 10
     assert diverged.diagnostics["diverged"] and diverged.diagnostics["diverged_at_scan"] > log.n_scans // 2
-    assert sum("diverged" in str(w.message) for w in caught) == 1
+    messages = [str(w.message) for w in caught if "diverged" in str(w.message)]
+    assert len(messages) == 1 and sign in messages[0]
