@@ -61,6 +61,8 @@ def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict
             "spurious": spurious_landmarks(final, log.true_landmarks),
             "ospa": result.map_ospa,
             "wall_time_s": result.wall_time_s,
+            "diverged": bool(result.diagnostics.get("diverged", False)),
+            "nis_window_max": result.diagnostics.get("nis_window_max"),
         }
     return row
 

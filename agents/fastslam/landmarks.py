@@ -58,7 +58,8 @@ def scan_nis(
 ) -> float:
     """A scan's NIS: per re-observed measurement, the weighted mean over the particles that re-observed it of
     :func:`innovation_nis` (the pre-scan ``weights`` and ``predicted`` poses); then the mean over the scan's
-    re-observed measurements (2 for a consistent filter). NaN for a scan that re-observes nothing.
+    re-observed measurements (2 for a consistent filter), leaving out those whose particles all carry zero
+    weight. NaN for a scan that re-observes nothing.
 
     ``found`` lists (particle rows, their landmark slots, z) per re-observed measurement; one batched call
     covers every (measurement, particle) pair of the scan.
@@ -74,7 +75,12 @@ def scan_nis(
     )  # fmt: skip
     w = weights[rows]
     starts = np.cumsum([0] + [len(r) for r, _, _ in found[:-1]])
-    return float(np.mean(np.add.reduceat(w * nis, starts) / np.add.reduceat(w, starts)))
+    total = np.add.reduceat(w, starts)
+    # a measurement whose particles' weights all underflowed to 0 has no weighted mean: it is left out
+    held = total > 0
+    if not held.any():
+        return math.nan
+    return float(np.mean(np.add.reduceat(w * nis, starts)[held] / total[held]))
 
 
 def update_landmarks(

@@ -124,7 +124,8 @@ class FastSLAMSettings:
     divergence_nis : float
         200, from measured 50-scan means of the NIS (2 for a consistent
         filter): at most 10.5 in the healthy 10-lap paper41 runs (high noise,
-        ``gate_accept`` 9.21 or 13.8) and 9.3 on Victoria Park, 250-362 in the
+        ``gate_accept`` 9.21 or 13.8), 50.6 in the 100 ML runs of
+        ``benchmarks/bench_association.py`` and 9.3 on Victoria Park, 250-362 in the
         10-lap ML runs that drift 50-75 m. On UTIAS MRCLAM, whose ML maps
         merge landmarks, 21-640. ``inf`` turns it off and saves the NIS's
         cost (a two-lap paper41 hybrid run with ML association, 100

@@ -445,3 +445,24 @@ def test_innovation_nis_matches_the_formula():
         nu[1] = (nu[1] + np.pi) % (2 * np.pi) - np.pi
         s = hs @ pose_covs[i] @ hs.T + hm @ sigma[i] @ hm.T + r
         assert got[i] == pytest.approx(nu @ np.linalg.inv(s) @ nu, rel=1e-10)
+
+
+def test_scan_nis_leaves_out_a_measurement_whose_particles_all_carry_zero_weight():
+    import warnings
+
+    from agents.fastslam.landmarks import innovation_nis, scan_nis
+    from agents.models import RangeBearingModel
+
+    model, noise = RangeBearingModel(), np.diag([0.1**2, 0.01**2])
+    ps = ParticleSet.start(2, np.zeros(3), 2)
+    ps.landmark_means[:, 0], ps.landmark_covs[:, 0] = [10.0, 0.0], np.eye(2) * 0.01
+    predicted = (ps.poses.copy(), ps.pose_covs.copy())
+    z_seen, z_unweighted = np.array([10.2, 0.01]), np.array([9.5, -0.02])
+    alone = innovation_nis(model, noise, ps.poses[:1], ps.pose_covs[:1], ps.landmark_means[:1, 0],
+                           ps.landmark_covs[:1, 0], z_seen)[0]  # fmt: skip
+    rows = (np.array([0]), np.array([0])), (np.array([1]), np.array([0]))
+    found = [(rows[0][0], rows[0][1], z_seen), (rows[1][0], rows[1][1], z_unweighted)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no 0/0 warning either
+        assert scan_nis(ps, found, predicted, np.array([1.0, 0.0]), model, noise) == pytest.approx(alone)
+        assert np.isnan(scan_nis(ps, found[1:], predicted, np.array([1.0, 0.0]), model, noise))
