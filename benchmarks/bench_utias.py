@@ -30,6 +30,8 @@ from _results import save_result
 
 from agents.experiment.options import parse_option
 from agents.experiment.plugins import resolve_agent
+from agents.fastslam.existence import ExistenceCounters
+from agents.models import RangeBearingModel
 from agents.replay import replay
 from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, load_utias
 from slam_env.geometry import wrap_angle
@@ -40,13 +42,14 @@ ASSOCIATIONS = ("known", "ml")
 
 
 def detection_probability(log: Any) -> float:
-    """The share of (scan, landmark) pairs with the landmark in view from the true pose that detect it."""
+    """The share of (scan, landmark) pairs with the landmark in view from the true pose (as the existence
+    counters judge it) that detect it."""
     pose = log.true_poses[log.scan_steps]
     ok = np.isfinite(pose).all(axis=1)
-    offset = log.true_landmarks[None, :, :] - pose[:, None, :2]
-    ranges = np.hypot(offset[..., 0], offset[..., 1])
-    bearings = wrap_angle(np.arctan2(offset[..., 1], offset[..., 0]) - pose[:, None, 2])
-    in_view = (ranges < 0.95 * UTIAS_SENSOR.max_range) & (np.abs(bearings) < 0.475 * UTIAS_SENSOR.field_of_view)
+    model = RangeBearingModel()
+    z = model.predict(np.where(ok[:, None], pose, 0.0)[:, None, :], log.true_landmarks[None, :, :])
+    counters = ExistenceCounters(model, UTIAS_SENSOR.max_range, UTIAS_SENSOR.field_of_view)
+    in_view = counters.in_view(z[..., 0], z[..., 1])
     detected = np.zeros_like(in_view)
     scan = np.repeat(np.arange(log.n_scans), np.diff(log.scan_offsets))
     known = log.scan_true_ids >= 0

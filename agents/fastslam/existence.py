@@ -48,6 +48,10 @@ class ExistenceCounters:
         self.model, self.sensor_range, self.field_of_view = model, float(sensor_range), float(field_of_view)
         self.keep_after, self.miss_penalty = float(keep_after), float(miss_penalty)
 
+    def in_view(self, ranges: np.ndarray, bearings: np.ndarray) -> np.ndarray:
+        """Where a landmark at ``ranges`` [m] and ``bearings`` [rad] counts as in view (the 5% margins inside)."""
+        return (ranges < 0.95 * self.sensor_range) & (np.abs(bearings) < 0.475 * self.field_of_view)
+
     def update(
         self, ps: ParticleSet, matched: np.ndarray, ambiguous: np.ndarray, drifting: np.ndarray, scan: int
     ) -> None:
@@ -63,7 +67,7 @@ class ExistenceCounters:
         if not cols.size:
             return
         z_hat = self.model.predict(ps.poses[:, None, :], ps.landmark_means[:, cols])
-        in_view = (z_hat[..., 0] < 0.95 * self.sensor_range) & (np.abs(z_hat[..., 1]) < 0.475 * self.field_of_view)
+        in_view = self.in_view(z_hat[..., 0], z_hat[..., 1])
         exists = ps.exists[:, cols]
         hit = matched[:, cols] & exists
         ps.last_seen[:, cols] = np.where(hit & ~drifting[:, cols], scan, ps.last_seen[:, cols])

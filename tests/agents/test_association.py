@@ -303,3 +303,11 @@ def test_a_run_made_to_diverge_is_flagged(guard, sign):
     assert diverged.diagnostics["diverged"] and diverged.diagnostics["diverged_at_scan"] > log.n_scans // 2
     messages = [str(w.message) for w in caught if "diverged" in str(w.message)]
     assert len(messages) == 1 and sign in messages[0]
+
+
+def test_in_view_keeps_a_five_percent_margin_inside_the_range_and_the_field_of_view():
+    from agents.fastslam.existence import ExistenceCounters
+
+    counters = ExistenceCounters(RangeBearingModel(), sensor_range=10.0, field_of_view=2.0)
+    ranges, bearings = np.array([9.4, 9.6, 5.0, 5.0]), np.array([0.0, 0.0, 0.94, -0.96])
+    assert counters.in_view(ranges, bearings).tolist() == [True, False, True, False]
