@@ -14,7 +14,9 @@ management's; with ``fastslam1`` the pose stays there, FastSLAM 2.0's proposal m
 
 The script also prints each robot's detection probability: the share of the scans in which a
 landmark that the true pose puts in the camera's view (the existence counters' 95% margin) is
-detected.
+detected; and the share of the measurements whose nearest landmark, with the true pose and map and
+the filters' R (``--log-noise`` changes it), is not their own: what per-measurement association gets
+wrong even with the path and the map given.
 """
 
 from __future__ import annotations
@@ -57,6 +59,22 @@ def detection_probability(log: Any) -> float:
     return float((detected & in_view)[ok].sum() / in_view[ok].sum())
 
 
+def nearest_landmark_error(log: Any) -> tuple[float, int]:
+    """With the true pose and the true map: the share of the measurements whose nearest landmark, in
+    squared Mahalanobis distance under the log's R, is not the one their barcode names; and how many
+    measurements have a true pose. A lower bound on what per-measurement association gets wrong."""
+    steps = np.repeat(log.scan_steps, np.diff(log.scan_offsets))
+    pose = log.true_poses[steps]
+    ok = np.isfinite(pose).all(axis=1) & (log.scan_true_ids >= 0)
+    z = np.column_stack([log.scan_ranges, log.scan_bearings])[ok]
+    z_hat = RangeBearingModel().predict(pose[ok][:, None, :], log.true_landmarks[None, :, :])  # (Z, M, 2)
+    innovation = z[:, None, :] - z_hat
+    innovation[..., 1] = wrap_angle(innovation[..., 1])
+    noise = log.config.noise
+    d2 = (innovation[..., 0] / noise.sigma_r) ** 2 + (innovation[..., 1] / noise.sigma_b) ** 2
+    return float(np.mean(np.argmin(d2, axis=1) != log.scan_true_ids[ok])), int(ok.sum())
+
+
 def pin_to_truth(agent: Any, log: Any) -> None:
     """Diagnostic (``--true-path``): after each prediction, every particle's pose is the true one."""
     truth = log.true_poses.copy()
@@ -85,6 +103,7 @@ def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict
     if true_path:
         log = dataclasses.replace(log, initial_pose=log.true_poses[np.isfinite(log.true_poses).all(axis=1)][0])
     rows = []
+    wrong_nearest, measurements = nearest_landmark_error(log)
     for association in associations:
         for name in estimators:
             if name == "deadreckoning" and association != "known":
@@ -102,6 +121,8 @@ def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict
                         "estimator": name,
                         "association": association,
                         "detection_probability": detection_probability(log),
+                        "nearest_landmark_error": wrong_nearest,
+                        "measurements_with_truth": measurements,
                         "ate_m": m.get("ate_m"),
                         "landmark_rmse_m": m["aligned_landmark_rmse_m"],  # both after the path's rigid alignment
                         "map_ospa_m": m["aligned_map_ospa_m"],
@@ -156,6 +177,15 @@ def table(rows: list[dict]) -> str:
     detection = {r["robot"]: r["detection_probability"] for r in rows}
     shares = ", ".join(f"{detection[k]:.2f}" for k in sorted(detection))
     lines.append(f"\ndetection probability per scan in view, robots {shares}")
+    if all("nearest_landmark_error" in r for r in rows):
+        per_robot = {r["robot"]: (r["nearest_landmark_error"], r["measurements_with_truth"]) for r in rows}
+        wrong = [per_robot[k] for k in sorted(per_robot)]
+        pooled = sum(e * n for e, n in wrong) / sum(n for _, n in wrong)
+        lines.append(
+            "nearest landmark wrong with the true pose and map, under the filters' R: robots "
+            + ", ".join(f"{e:.3f}" for e, _ in wrong)
+            + f"; pooled {pooled:.3f}"
+        )
     return "\n".join(lines)
 
 

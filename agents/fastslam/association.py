@@ -110,8 +110,8 @@ class Association(Protocol):
         """Whether :meth:`ScanAssociation.close` needs the scan's NIS (the filter computes it then)."""
         ...
 
-    def reset(self) -> None:
-        """A new episode."""
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """A new episode; ``rng`` is the filter's generator, for an association that draws."""
         ...
 
     def begin_scan(
@@ -153,8 +153,8 @@ class KnownAssociation:
         """Known association has no settings (and no kernel of its own)."""
         return cls()
 
-    def reset(self) -> None:
-        """A new episode: the unassociated count restarts."""
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """A new episode: the unassociated count restarts (known ids draw nothing)."""
         self.unassociated = 0
 
     def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _KnownScan:

@@ -123,7 +123,7 @@ class FastSLAM:
         self.ess_history: list[float] = []
         self.nis_history: list[float] = []
         self.transforms.reset()
-        self.association.reset()
+        self.association.reset(self.rng)
 
     def observe(self, obs: Mapping[str, Any]) -> None:
         """One control step with ``obs["odometry"]``, then the scan if the mask has any slot set."""

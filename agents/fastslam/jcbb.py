@@ -242,7 +242,7 @@ class _JointScan(_MLScan):
     def decide(self, k: int) -> Decision:
         """The planned pairing for measurement ``k`` (the individual test where a search fell back)."""
         plan, ps = self.plan, self.ps
-        slots, status, best_log_likelihood, consistent, nearby = self.owner.associate(ps, self.z[k], self.matched)
+        slots, status, best_log_likelihood, consistent, nearby, _ = self.owner.associate(ps, self.z[k], self.matched)
         if plan is not None:  # the joint plan replaces the individual decision, except where it fell back
             joint = ~plan.fallback
             paired = plan.pairing[:, k] >= 0

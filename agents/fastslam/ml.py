@@ -27,7 +27,9 @@ class Choice(NamedTuple):
     ``consistent``: the chosen landmark is within ``gate_accept`` without the
     revisit drift as well (only such a match restarts its drift); ``nearby``:
     the particle holds a landmark near the measurement (the divergence guard
-    counts only such measurements).
+    counts only such measurements); ``weight_correction``: with sampled
+    association, log(sum of the hypotheses' likelihoods) - log(the drawn
+    one's), added to every particle's log-weight (None: the most likely is taken).
     """
 
     slots: np.ndarray
@@ -35,6 +37,7 @@ class Choice(NamedTuple):
     log_likelihood: np.ndarray
     consistent: np.ndarray
     nearby: np.ndarray
+    weight_correction: np.ndarray | None = None
 
 
 def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
@@ -60,6 +63,15 @@ class MaximumLikelihoodAssociation:
     new-landmark gate with covariance R. Each landmark is matched at most once
     per scan. :class:`ExistenceCounters` remove landmarks that fail to appear.
 
+    With ``sample=True`` (data association sampling, Montemerlo and Thrun 2003;
+    Nieto et al. 2003) each particle draws its hypothesis, a landmark within
+    ``gate_new`` or a new one, with probability proportional to its likelihood
+    (the new one's is the new-landmark likelihood above), and is weighted by
+    the sum of the hypotheses' likelihoods, the measurement's likelihood with
+    the association marginalised out, instead of by the chosen one's. The
+    gates then only bound the candidates and the discard band; particles that
+    disagree on an ambiguous measurement keep both hypotheses alive.
+
     Parameters
     ----------
     model : RangeBearingModel
@@ -70,6 +82,11 @@ class MaximumLikelihoodAssociation:
     drift : RevisitDrift or None
         The revisit drift (None: off; the filter turns it off for FastSLAM
         1.0, whose particles keep no pose covariance to form it from).
+    guard : DivergenceGuard, optional
+    report_after : int
+        The map estimate's threshold on the existence counters.
+    sample : bool
+        Draw each particle's association instead of taking the most likely one.
     """
 
     name = "ml"
@@ -91,7 +108,7 @@ class MaximumLikelihoodAssociation:
         noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction, settings.divergence_nis)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
-                   settings.report_after)  # fmt: skip
+                   settings.report_after, settings.sample_association)  # fmt: skip
         made.compiled = compiled
         return made
 
@@ -105,12 +122,15 @@ class MaximumLikelihoodAssociation:
         drift: RevisitDrift | None,
         guard: DivergenceGuard | None = None,
         report_after: int = 0,
+        sample: bool = False,
     ) -> None:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
         self.existence, self.drift = existence, drift
         self.guard = guard or DivergenceGuard()
         self.report_after = int(report_after)
+        self.sample = bool(sample)
+        self.rng: np.random.Generator | None = None
         # a measurement that starts (or is discarded from) a landmark is weighted like one at
         # the new-landmark gate with covariance R: the likelihood of "this is something new"
         self.new_landmark_log_likelihood = float(
@@ -122,8 +142,12 @@ class MaximumLikelihoodAssociation:
         """The divergence guard watches the scans' NIS unless its limit is infinite."""
         return math.isfinite(self.guard.nis_limit)
 
-    def reset(self) -> None:
-        """A new episode: the scan count, the divergence guard and the revisit drift restart."""
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """A new episode: the scan count, the divergence guard and the revisit drift restart; ``rng`` (the
+        filter's generator) draws the associations when they are sampled."""
+        if self.sample and rng is None:
+            raise ValueError("sampled association needs the filter's generator: reset(rng)")
+        self.rng = rng
         self.scan = 0
         self.guard.reset()
         if self.drift is not None:
@@ -184,9 +208,15 @@ class MaximumLikelihoodAssociation:
         # covariance makes every nearby measurement look close to it, and its larger
         # determinant is what keeps it from stealing an established landmark's measurements
         log_likelihood = np.where(available, log_likelihood, -np.inf)
-        best = np.argmax(log_likelihood, axis=1)
+        correction = None
+        if self.sample:
+            best, correction = self._draw(log_likelihood)
+        else:
+            best = np.argmax(log_likelihood, axis=1)
         rows = np.arange(n)
-        found: np.ndarray = available[rows, best]
+        drew_new = best == cols.size  # a drawn new landmark (column C when sampling) has no slot
+        best = np.minimum(best, cols.size - 1)
+        found: np.ndarray = available[rows, best] & ~drew_new
         d2_best = np.where(found, d2[rows, best], np.inf)
         slots = cols[best]
         status[d2_best < self.gate_accept] = UPDATE
@@ -194,7 +224,20 @@ class MaximumLikelihoodAssociation:
         best_log_likelihood = np.where(found, log_likelihood[rows, best], 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):  # rows without a candidate
             d2_plain = mahalanobis_2d(innovation[rows, best], s_plain[rows, best])[0]
-        return Choice(slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept), nearby)
+        return Choice(slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept), nearby, correction)
+
+    def _draw(self, log_likelihood: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each particle's drawn hypothesis among the columns of ``log_likelihood`` (N, C) and a new
+        landmark (column C), by the Gumbel-max trick, and the log-weight correction log(sum of the
+        likelihoods) - log(the drawn one's), in the search's linearised likelihoods (an update keeps its
+        plan's own weight term beside it)."""
+        hypotheses = np.concatenate(
+            [log_likelihood, np.full((len(log_likelihood), 1), self.new_landmark_log_likelihood)], axis=1
+        )
+        assert self.rng is not None  # reset(rng) demands it when sampling
+        drawn = np.argmax(hypotheses + self.rng.gumbel(size=hypotheses.shape), axis=1)
+        total = np.logaddexp.reduce(hypotheses, axis=1)
+        return drawn, total - hypotheses[np.arange(len(drawn)), drawn]
 
     def _candidate_columns(self, ps: ParticleSet, z: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """The landmark slots that some particle holds near the measurement's world position.
@@ -244,7 +287,10 @@ class _MLScan:
     def decide(self, k: int) -> Decision:
         """The maximum-likelihood decision for measurement ``k`` with the particles as they are now."""
         choice = self.owner.associate(self.ps, self.z[k], self.matched)
-        return self._record(choice.slots, choice.status, choice.log_likelihood, choice.consistent, choice.nearby)
+        return self._record(
+            choice.slots, choice.status, choice.log_likelihood, choice.consistent, choice.nearby,
+            choice.weight_correction,
+        )  # fmt: skip
 
     def _record(
         self,
@@ -253,6 +299,7 @@ class _MLScan:
         best_log_likelihood: np.ndarray,
         consistent: np.ndarray,
         nearby: np.ndarray,
+        weight_correction: np.ndarray | None = None,
     ) -> Decision:
         """The bookkeeping of one measurement's decision: matched, drifting and ambiguous landmarks, the
         divergence guard's counts, weights."""
@@ -269,10 +316,14 @@ class _MLScan:
         discard = np.flatnonzero(status == DISCARD)
         self.ambiguous = _fit_columns(self.ambiguous, ps.capacity)
         self.ambiguous[discard, slots[discard]] = True
+        weight_rows = np.concatenate([new, discard])
         terms = np.concatenate(
             [np.full(new.size, self.owner.new_landmark_log_likelihood), best_log_likelihood[discard]]
         )
-        return Decision.of(slots, status, np.concatenate([new, discard]), terms)
+        if weight_correction is not None:  # sampled: every particle is weighted by the sum of the likelihoods
+            terms = np.concatenate([terms + weight_correction[weight_rows], weight_correction[update]])
+            weight_rows = np.concatenate([weight_rows, update])
+        return Decision.of(slots, status, weight_rows, terms)
 
     def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
         """Each particle's first free slot (the arrays grow by doubling), marked as matched."""

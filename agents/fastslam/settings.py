@@ -28,8 +28,14 @@ Matrix = tuple[tuple[float, ...], ...]
 
 #: Estimator settings recommended per dataset (``EpisodeLog.metadata["source"]``). Victoria
 #: Park: a wide new-landmark gate, because trees stand close together and a wrongly started
-#: landmark costs more than a discarded detection.
-DATASET_SETTINGS: Mapping[str, Mapping[str, Any]] = {"victoria_park": {"gate_new": 40.0}}
+#: landmark costs more than a discarded detection. UTIAS MRCLAM: sampled ML association, because
+#: its landmarks stand 0.18-0.28 m apart and the most likely one is often not the measured one
+#: (``benchmarks/bench_utias.py``; known ids ignore it, and :func:`settings_for` leaves it out
+#: for JCBB).
+DATASET_SETTINGS: Mapping[str, Mapping[str, Any]] = {
+    "victoria_park": {"gate_new": 40.0},
+    "utias": {"sample_association": True},
+}
 
 
 def _matrix(value: Any, name: str) -> Matrix:
@@ -106,6 +112,12 @@ class FastSLAMSettings:
         p_D - (1 - p_D) * miss_penalty per scan in view, so it must stay below
         p_D / (1 - p_D) for real landmarks to survive (UTIAS MRCLAM's cameras:
         p_D 0.28-0.37 against the ground truth, ``benchmarks/bench_utias.py``).
+    sample_association : bool
+        ML association: each particle draws its landmark (or a new one) with
+        probability proportional to the likelihood and is weighted by the sum
+        of the likelihoods (data association sampling), instead of taking the
+        most likely (:class:`agents.fastslam.ml.MaximumLikelihoodAssociation`).
+        :data:`DATASET_SETTINGS` turns it on for UTIAS MRCLAM logs.
     report_after : int
         ML association: the map estimate reports a landmark once its existence
         counter has reached this value (0: every landmark the particle holds).
@@ -159,6 +171,7 @@ class FastSLAMSettings:
     field_of_view: float = 2 * math.pi
     keep_after: float = math.inf
     miss_penalty: float = 1.0
+    sample_association: bool = False
     report_after: int = 0
     divergence_window: int = 50
     divergence_fraction: float = 0.45
@@ -213,7 +226,7 @@ class FastSLAMSettings:
             "divergence_nis",
         ):
             put(name, _number(getattr(self, name), name))
-        for name in ("exact_weight", "revisit_drift", "record_nis"):
+        for name in ("exact_weight", "revisit_drift", "sample_association", "record_nis"):
             put(name, _boolean(getattr(self, name), name))
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive duration [s], got {self.dt!r}")
@@ -235,6 +248,11 @@ class FastSLAMSettings:
             raise ValueError(f"keep_after must be >= 1 (or inf), got {self.keep_after!r}")
         if not (math.isfinite(self.miss_penalty) and self.miss_penalty >= 0):
             raise ValueError(f"miss_penalty must be a finite number >= 0, got {self.miss_penalty!r}")
+        if self.sample_association and self.association == "jcbb":  # known ids ignore it, as they do the gates
+            raise ValueError(
+                "sample_association=True draws ML association's hypotheses and needs association='ml' or 'known' "
+                "(JCBB decides a scan jointly), got association='jcbb'"
+            )
         if not self.divergence_nis > 0:  # also rejects NaN; np.inf turns the NIS test off
             raise ValueError(f"divergence_nis must be a positive NIS (or inf), got {self.divergence_nis!r}")
         if not 0.0 < self.divergence_fraction <= 1.0:
@@ -317,6 +335,8 @@ def settings_for(source: Any = None, *, n_landmarks: int | None = None, **overri
         values.update(DATASET_SETTINGS.get(metadata.get("source", ""), {}))
     elif n_landmarks is not None:
         values["landmark_capacity"] = max(int(n_landmarks), 1)
+    if values.get("sample_association") and overrides.get("association") == "jcbb":
+        del values["sample_association"]  # a dataset's recommendation for ML association; JCBB has its own search
     values.update(overrides)
     missing = [k for k in ("motion_model", "control_noise_cov", "measurement_noise_cov", "dt") if k not in values]
     if missing:

@@ -126,6 +126,53 @@ def test_a_discarded_measurement_does_not_remove_a_tentative_landmark():
     assert np.all(ps.existence[:, 0] == 1)  # neither credited nor charged
 
 
+def test_sampled_association_splits_the_particles_over_equally_likely_landmarks():
+    # two landmarks 0.15 m either side of the measured point: ML gives every particle the same one;
+    # sampling gives each particle one with probability 1/2 (a new one: about 1e-4)
+    chosen = {}
+    for sample in (False, True):
+        est = make_ml(name="fastslam1", n=400, sample_association=sample)
+        ps = _planted(est, [[10.0, 0.15], [10.0, -0.15]], [np.eye(2) * 0.01] * 2, [20, 20])
+        est.update(np.array([-1]), np.array([10.0]), np.array([0.0]))
+        updated = ps.landmark_covs[:, :2, 0, 0] < 0.01  # the landmark each particle updated
+        assert np.all(updated.sum(axis=1) == 1) and np.all(ps.exists.sum(axis=1) == 2)
+        chosen[sample] = int(updated[:, 0].sum())
+        if sample:  # every particle is weighted by the sum of the hypotheses' likelihoods: all equal
+            np.testing.assert_allclose(ps.log_weights, 0.0, atol=1e-9)
+    assert chosen[False] in (0, 400)
+    assert 150 < chosen[True] < 250  # Binomial(400, 1/2): 5 standard deviations
+
+
+def test_sampled_association_draws_a_new_landmark_near_the_new_landmark_gate():
+    # one landmark at d2 = 17 from the measurement: ML discards it for every particle; sampling
+    # starts a new landmark in the particles that draw "new" and discards it in the others
+    started = {}
+    for sample in (False, True):
+        est = make_ml(name="fastslam1", n=400, sample_association=sample)
+        ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+        offset = np.sqrt(17.0 * (0.01 + SIGMA_R**2))
+        est.update(np.array([-1]), np.array([10.0 + offset]), np.array([0.0]))
+        started[sample] = int((ps.exists.sum(axis=1) == 2).sum())
+        assert np.allclose(ps.landmark_covs[:, 0], np.eye(2) * 0.01)  # never an update
+        if sample:
+            np.testing.assert_allclose(ps.log_weights, 0.0, atol=1e-9)
+    assert started[False] == 0
+    # p(new) / p(landmark) = exp(-18.4 / 2) / sqrt(det R) over exp(-17 / 2) / sqrt(det S)
+    det_r = SIGMA_R**2 * SIGMA_B**2
+    det_s = (0.01 + SIGMA_R**2) * (0.01 / 100.0 + SIGMA_B**2)
+    p_new = 1.0 / (1.0 + np.exp((18.4 - 17.0) / 2) * np.sqrt(det_r / det_s))
+    assert abs(started[True] - 400 * p_new) < 4 * np.sqrt(400 * p_new * (1 - p_new))
+
+
+def test_sampled_association_needs_the_filters_generator():
+    from agents.fastslam.ml import MaximumLikelihoodAssociation
+
+    association = make_ml(sample_association=True).association
+    assert isinstance(association, MaximumLikelihoodAssociation) and association.sample
+    with pytest.raises(ValueError, match="generator"):
+        association.reset()
+
+
 def _drive_blind(drift, ps, positions, increment):
     """Record one scan's drift increment (a predicted pose covariance) at each position, seeing nothing."""
     for scan, p in enumerate(positions, start=1):
@@ -212,6 +259,7 @@ def test_known_association_skips_unassociated_measurements():
         ({"gate_accept": 20.0, "gate_new": 10.0}, "gate"),
         ({"max_revisit_drift": 0.0}, "max_revisit_drift"),
         ({"exact_weight": True, "name": "fastslam2"}, "exact_weight"),
+        ({"sample_association": True, "association": "jcbb"}, "sample_association"),
     ],
 )
 def test_bad_association_options(kwargs, culprit):

@@ -327,18 +327,24 @@ def hidden_log() -> slam_env.EpisodeLog:
     )
 
 
-# every preset with known ids and with ML association; JCBB shares ML's kernels, one preset covers it
-LOCKSTEP = [(p, a) for a in ("known", "ml") for p in sorted(agents.PRESETS)] + [("hybrid", "jcbb")]
+# every preset with known ids and with ML association; JCBB shares ML's kernels, one preset covers it, and
+# one covers sampled ML association (its draws come between the kernels' own)
+LOCKSTEP = [(p, a, {}) for a in ("known", "ml") for p in sorted(agents.PRESETS)] + [
+    ("hybrid", "jcbb", {}),
+    ("fastslam2", "ml", {"sample_association": True}),
+]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("preset", "association"), LOCKSTEP)
-def test_whole_loop_in_lockstep(preset, association, paper41_log, hidden_log):
+@pytest.mark.parametrize(
+    ("preset", "association", "options"), LOCKSTEP, ids=[f"{p}-{a}" + "-sampled" * bool(o) for p, a, o in LOCKSTEP]
+)
+def test_whole_loop_in_lockstep(preset, association, options, paper41_log, hidden_log):
     """Both backends draw the same numbers in the same order: the particles agree to 1e-9 m after a loop."""
     log = paper41_log if association == "known" else hidden_log
     runs = []
     for backend in ("numpy", "numba"):
-        est = agents.make(preset, log, n_particles=30, seed=11, association=association, backend=backend)
+        est = agents.make(preset, log, n_particles=30, seed=11, association=association, backend=backend, **options)
         runs.append((record(est, log), est.particles))
     (trace_a, ps_a), (trace_b, ps_b) = runs
     np.testing.assert_allclose(trace_b.path, trace_a.path, rtol=0, atol=1e-9)

@@ -41,6 +41,19 @@ def test_every_route_gives_the_same_settings(logs, which, name):
     expected_gate = DATASET_SETTINGS.get(log.metadata.get("source", ""), {}).get("gate_new", 18.4)
     assert reference.gate_new == expected_gate
     assert (which == "victoria") == (expected_gate == 40.0)
+    assert reference.sample_association == (which == "utias")
+
+
+def test_utias_samples_ml_association_but_not_jcbb(logs):
+    log = logs["utias"]
+    assert settings_for(log, association="ml").sample_association
+    ml = agents.for_log("fastslam2", log, n_particles=7, seed=1, association="ml")
+    assert ml.association.sample
+    # JCBB searches a scan jointly: the dataset's recommendation is left out, and asked for, refused
+    assert not settings_for(log, association="jcbb").sample_association
+    assert not settings_for(logs["sim"], association="ml").sample_association
+    with pytest.raises(ValueError, match="sample_association"):
+        settings_for(log, association="jcbb", sample_association=True)
 
 
 def test_env_and_config_routes_agree(paper41_log):

@@ -1,0 +1,30 @@
+"""Diagnostics of the benchmark scripts whose figures the README quotes."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from agents.models import RangeBearingModel
+from slam_env.datasets import load_utias
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+
+def test_nearest_landmark_error_counts_measurements_nearer_another_landmark(utias_excerpt):
+    from bench_utias import nearest_landmark_error
+
+    log = load_utias(utias_excerpt, 1)
+    steps = log.scan_steps[np.repeat(np.arange(log.n_scans), np.diff(log.scan_offsets))]
+    exact = RangeBearingModel().predict(log.true_poses[steps], log.true_landmarks[log.scan_true_ids])
+    # both measurements exactly where their landmarks are: nothing wrong; then the second one is
+    # labelled with the other landmark: half of them are nearer another landmark than their own
+    exact_log = dataclasses.replace(log, scan_ranges=exact[:, 0], scan_bearings=exact[:, 1])
+    assert nearest_landmark_error(exact_log) == (0.0, 2)
+    relabelled = dataclasses.replace(exact_log, scan_true_ids=exact_log.scan_true_ids[::-1].copy())
+    assert nearest_landmark_error(relabelled) == (1.0, 2)
+    relabelled.scan_true_ids[0] = exact_log.scan_true_ids[0]
+    assert nearest_landmark_error(relabelled) == (0.5, 2)
