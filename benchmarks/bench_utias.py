@@ -1,9 +1,9 @@
 """UTIAS MRCLAM Dataset 6, robots 1-5: ATE and landmark RMSE of dead reckoning and three
-estimators (100 particles), with known and with estimated (ML) association.
+estimators (100 particles unless ``--particles``), with known and with estimated (ML) association.
 
 Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]
 [--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]
-[--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--true-path]``; writes
+[--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--particles 100] [--true-path]``; writes
 benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
 ``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``);
 ``--option`` sets estimator settings (as ``slam-run --option``); ``--seeds`` are the estimators' seeds
@@ -97,8 +97,10 @@ def pin_to_truth(agent: Any, log: Any) -> None:
     agent.observe, pose_step.predict = observe_step, predict_to_truth
 
 
-def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool]) -> list[dict]:
-    path, robot, options, associations, estimators, noise, seeds, true_path = task
+def one_robot(
+    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int],
+) -> list[dict]:
+    path, robot, options, associations, estimators, noise, seeds, true_path, particles = task
     log = load_utias(path, robot, noise=dataclasses.replace(UTIAS_NOISE, **noise))
     if true_path:
         log = dataclasses.replace(log, initial_pose=log.true_poses[np.isfinite(log.true_poses).all(axis=1)][0])
@@ -109,7 +111,8 @@ def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict
             if name == "deadreckoning" and association != "known":
                 continue
             for seed in seeds if name != "deadreckoning" else seeds[:1]:
-                agent = resolve_agent(name)(log, 100, seed, association, options if name != "deadreckoning" else None)
+                settings = options if name != "deadreckoning" else None
+                agent = resolve_agent(name)(log, particles, seed, association, settings)
                 if true_path and name != "deadreckoning":
                     pin_to_truth(agent, log)
                 result = replay(agent, log)
@@ -118,6 +121,7 @@ def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict
                     {
                         "robot": robot,
                         "seed": seed,
+                        "particles": particles,
                         "estimator": name,
                         "association": association,
                         "detection_probability": detection_probability(log),
@@ -139,9 +143,10 @@ def one_robot(task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict
 
 def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, name: str = "utias",
          associations: tuple[str, ...] = ASSOCIATIONS, estimators: tuple[str, ...] = ESTIMATORS,
-         noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False) -> list[dict]:  # fmt: skip
+         noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False,
+         particles: int = 100) -> list[dict]:  # fmt: skip
     tasks = [
-        (str(path), k, dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path)
+        (str(path), k, dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path, particles)
         for k in range(1, 6)
     ]
     with ProcessPoolExecutor(jobs) as pool:
@@ -202,6 +207,7 @@ if __name__ == "__main__":
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="an estimator setting, repeatable (as slam-run --option): miss_penalty=0.3")  # fmt: skip
     parser.add_argument("--seeds", nargs="+", type=int, default=[1], help="the estimators' seeds (default 1)")
+    parser.add_argument("--particles", type=int, default=100, help="particles per filter (100)")
     parser.add_argument("--true-path", action="store_true", help="diagnostic: pin every particle to the true pose")
     args = parser.parse_args()
     options = dict(parse_option(text) for text in args.option)
@@ -212,5 +218,5 @@ if __name__ == "__main__":
     if unknown:
         parser.error(f"--log-noise: unknown name(s) {sorted(unknown)}")
     rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
-                tuple(args.seeds), args.true_path)  # fmt: skip
+                tuple(args.seeds), args.true_path, args.particles)  # fmt: skip
     print(table(rows))

@@ -26,15 +26,15 @@ __all__ = ["DATASET_SETTINGS", "FastSLAMSettings", "settings_for"]
 
 Matrix = tuple[tuple[float, ...], ...]
 
-#: Estimator settings recommended per dataset (``EpisodeLog.metadata["source"]``). Victoria
-#: Park: a wide new-landmark gate, because trees stand close together and a wrongly started
-#: landmark costs more than a discarded detection. UTIAS MRCLAM: sampled ML association, because
-#: its landmarks stand 0.18-0.28 m apart and the most likely one is often not the measured one
-#: (``benchmarks/bench_utias.py``; known ids ignore it, and :func:`settings_for` leaves it out
-#: for JCBB).
-DATASET_SETTINGS: Mapping[str, Mapping[str, Any]] = {
-    "victoria_park": {"gate_new": 40.0},
-    "utias": {"sample_association": True},
+#: Estimator settings recommended per dataset (``EpisodeLog.metadata["source"]``), then per
+#: association (``"any"``: every one). Victoria Park: a wide new-landmark gate, because trees
+#: stand close together and a wrongly started landmark costs more than a discarded detection.
+#: UTIAS MRCLAM, ML association: sampled association, because its landmarks stand 0.18-0.28 m
+#: apart and the most likely one is often not the measured one (``benchmarks/bench_utias.py``:
+#: with it no run of 75 ended above dead reckoning; JCBB searches a scan jointly instead).
+DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
+    "victoria_park": {"any": {"gate_new": 40.0}},
+    "utias": {"ml": {"sample_association": True}},
 }
 
 
@@ -117,7 +117,7 @@ class FastSLAMSettings:
         probability proportional to the likelihood and is weighted by the sum
         of the likelihoods (data association sampling), instead of taking the
         most likely (:class:`agents.fastslam.ml.MaximumLikelihoodAssociation`).
-        :data:`DATASET_SETTINGS` turns it on for UTIAS MRCLAM logs.
+        :data:`DATASET_SETTINGS` turns it on for UTIAS MRCLAM logs under ML association.
     report_after : int
         ML association: the map estimate reports a landmark once its existence
         counter has reached this value (0: every landmark the particle holds).
@@ -299,7 +299,8 @@ def settings_for(source: Any = None, *, n_landmarks: int | None = None, **overri
         ``metadata["motion_model"]``, a bicycle with the config's wheelbase
         otherwise), ``dt``, Q, R, the sensor's range and field of view, the
         landmark capacity (the number of landmarks), and for a log of a
-        dataset the settings of :data:`DATASET_SETTINGS`. None: the overrides
+        dataset the settings :data:`DATASET_SETTINGS` gives for it and the
+        association. None: the overrides
         must give ``motion_model``, ``control_noise_cov``,
         ``measurement_noise_cov`` and ``dt``.
     n_landmarks : int, optional
@@ -332,11 +333,11 @@ def settings_for(source: Any = None, *, n_landmarks: int | None = None, **overri
         }
         if landmarks is not None:
             values["landmark_capacity"] = max(int(landmarks), 1)
-        values.update(DATASET_SETTINGS.get(metadata.get("source", ""), {}))
+        recommended = DATASET_SETTINGS.get(metadata.get("source", ""), {})
+        association = overrides.get("association", FastSLAMSettings.association)
+        values.update({**recommended.get("any", {}), **recommended.get(association, {})})
     elif n_landmarks is not None:
         values["landmark_capacity"] = max(int(n_landmarks), 1)
-    if values.get("sample_association") and overrides.get("association") == "jcbb":
-        del values["sample_association"]  # a dataset's recommendation for ML association; JCBB has its own search
     values.update(overrides)
     missing = [k for k in ("motion_model", "control_noise_cov", "measurement_noise_cov", "dt") if k not in values]
     if missing:

@@ -25,7 +25,7 @@ def logs(paper41_log, utias_excerpt, victoria_excerpt):
 @pytest.mark.parametrize("name", sorted(agents.PRESETS))
 def test_every_route_gives_the_same_settings(logs, which, name):
     log = logs[which]
-    association = "ml" if which == "victoria" else "known"
+    association = "known" if which == "sim" else "ml"
     routes = {
         "for_log": agents.for_log(name, log, n_particles=7, seed=1, association=association),
         "make(source=log)": agents.make(name, log, n_particles=7, seed=1, association=association),
@@ -38,22 +38,27 @@ def test_every_route_gives_the_same_settings(logs, which, name):
     assert reference.motion_model == agents.models.motion_model_for(log.metadata, log.config.wheelbase)
     assert reference.landmark_capacity == max(len(log.true_landmarks), 1)
     # the dataset's recommendations reach every route (the old slam-compare --dataset victoria missed them)
-    expected_gate = DATASET_SETTINGS.get(log.metadata.get("source", ""), {}).get("gate_new", 18.4)
-    assert reference.gate_new == expected_gate
-    assert (which == "victoria") == (expected_gate == 40.0)
+    recommended = DATASET_SETTINGS.get(log.metadata.get("source", ""), {})
+    expected = {**recommended.get("any", {}), **recommended.get(association, {})}
+    assert reference.gate_new == expected.get("gate_new", 18.4)
+    assert (which == "victoria") == (reference.gate_new == 40.0)
     assert reference.sample_association == (which == "utias")
 
 
-def test_utias_samples_ml_association_but_not_jcbb(logs):
-    log = logs["utias"]
-    assert settings_for(log, association="ml").sample_association
-    ml = agents.for_log("fastslam2", log, n_particles=7, seed=1, association="ml")
+def test_dataset_recommendations_depend_on_the_association(logs):
+    utias, victoria = logs["utias"], logs["victoria"]
+    ml = agents.for_log("fastslam2", utias, n_particles=7, seed=1, association="ml")
     assert ml.association.sample
-    # JCBB searches a scan jointly: the dataset's recommendation is left out, and asked for, refused
-    assert not settings_for(log, association="jcbb").sample_association
-    assert not settings_for(logs["sim"], association="ml").sample_association
+    # UTIAS's are for ML association: not for JCBB (which refuses sampling) nor known ids
+    for association in ("jcbb", "known"):
+        chosen = settings_for(utias, association=association)
+        assert not chosen.sample_association
     with pytest.raises(ValueError, match="sample_association"):
-        settings_for(log, association="jcbb", sample_association=True)
+        settings_for(utias, association="jcbb", sample_association=True)
+    # Victoria Park's gate is for every association; the caller's value still wins
+    assert all(settings_for(victoria, association=a).gate_new == 40.0 for a in ("ml", "jcbb", "known"))
+    assert settings_for(victoria, association="ml", gate_new=25.0).gate_new == 25.0
+    assert not settings_for(logs["sim"], association="ml").sample_association
 
 
 def test_env_and_config_routes_agree(paper41_log):
