@@ -33,6 +33,7 @@ from _results import save_result
 from agents.experiment.options import parse_option
 from agents.experiment.plugins import resolve_agent
 from agents.fastslam.existence import ExistenceCounters
+from agents.gwi.gaussian import mahalanobis_2d, wrapped_difference
 from agents.models import RangeBearingModel
 from agents.replay import replay
 from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, load_utias
@@ -67,11 +68,10 @@ def nearest_landmark_error(log: Any) -> tuple[float, int]:
     pose = log.true_poses[steps]
     ok = np.isfinite(pose).all(axis=1) & (log.scan_true_ids >= 0)
     z = np.column_stack([log.scan_ranges, log.scan_bearings])[ok]
-    z_hat = RangeBearingModel().predict(pose[ok][:, None, :], log.true_landmarks[None, :, :])  # (Z, M, 2)
-    innovation = z[:, None, :] - z_hat
-    innovation[..., 1] = wrap_angle(innovation[..., 1])
-    noise = log.config.noise
-    d2 = (innovation[..., 0] / noise.sigma_r) ** 2 + (innovation[..., 1] / noise.sigma_b) ** 2
+    model = RangeBearingModel()
+    z_hat = model.predict(pose[ok][:, None, :], log.true_landmarks[None, :, :])  # (Z, M, 2)
+    innovation = wrapped_difference(z[:, None, :], z_hat, model.angle_dims)
+    d2 = mahalanobis_2d(innovation, log.config.measurement_noise_cov)[0]
     return float(np.mean(np.argmin(d2, axis=1) != log.scan_true_ids[ok])), int(ok.sum())
 
 
