@@ -6,7 +6,8 @@ association, paired over ``--seeds``. Reports each run's final and
 time-averaged position error, its error at the end of every lap, the ratio ML /
 known of the final error, and the divergence guard's flag. ``--option KEY=VALUE``
 sets an estimator setting of both runs (as ``slam-run --option``; the gates only
-matter to ML).
+matter to ML); ``--option association=jcbb`` runs the estimated-association run
+(the results' ``"ml"`` entries) with JCBB instead of ML.
 
 Run: ``python benchmarks/bench_long_runs.py [--loops 10] [--seeds 0 1 2 3 4] [--particles 100] [--jobs 2]
 [--option gate_new=40 ...] [--name long_runs]``; writes benchmarks/results/local/<name>.json.
@@ -30,11 +31,13 @@ from agents.experiment.options import parse_option
 
 def one_seed(task: tuple[int, int, int, dict]) -> dict:
     seed, loops, particles, options = task
+    options = dict(options)
+    estimated = options.pop("association", "ml")  # the known run keeps the true ids
     hidden = slam_env.simulate("paper41", "high", seed=seed, loops=loops, hide_ids=True)
     known = dataclasses.replace(hidden, scan_ids=hidden.scan_true_ids.copy())
-    out: dict = {"seed": seed}
+    out: dict = {"seed": seed, "association": estimated}
     lap_ends = [(lap + 1) * (hidden.n_steps // loops) - 1 for lap in range(loops)]
-    for name, log, association in (("known", known, "known"), ("ml", hidden, "ml")):
+    for name, log, association in (("known", known, "known"), ("ml", hidden, estimated)):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             est = agents.for_log(

@@ -173,10 +173,12 @@ class JointCompatibilityAssociation(MaximumLikelihoodAssociation):
     its budget falls back to the individual test for that particle. Unpaired
     measurements are discarded when a landmark lies within ``gate_new`` and
     start a landmark otherwise; existence counters and the divergence guard
-    work as for ML association.
+    work as for ML association. The pose covariance is not widened by the
+    revisit drift (``revisit_inflation`` is ML association's).
     """
 
     name = "jcbb"
+    inflates_pose = False
 
     def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _JointScan:
         """Open a scan: the joint pairing of every particle is planned here, before any update."""
@@ -242,7 +244,7 @@ class _JointScan(_MLScan):
     def decide(self, k: int) -> Decision:
         """The planned pairing for measurement ``k`` (the individual test where a search fell back)."""
         plan, ps = self.plan, self.ps
-        slots, status, best_log_likelihood, consistent, nearby, _ = self.owner.associate(ps, self.z[k], self.matched)
+        slots, status, best_log_likelihood, consistent, nearby, *_ = self.owner.associate(ps, self.z[k], self.matched)
         if plan is not None:  # the joint plan replaces the individual decision, except where it fell back
             joint = ~plan.fallback
             paired = plan.pairing[:, k] >= 0

@@ -29,7 +29,9 @@ class Choice(NamedTuple):
     the particle holds a landmark near the measurement (the divergence guard
     counts only such measurements); ``weight_correction``: with sampled
     association, log(sum of the hypotheses' likelihoods) - log(the drawn
-    one's), added to every particle's log-weight (None: the most likely is taken).
+    one's), added to every particle's log-weight (None: the most likely is taken);
+    ``pose_drift`` (N, 3, 3): the revisit drift of each particle's chosen
+    landmark (None: the drift is off).
     """
 
     slots: np.ndarray
@@ -38,6 +40,7 @@ class Choice(NamedTuple):
     consistent: np.ndarray
     nearby: np.ndarray
     weight_correction: np.ndarray | None = None
+    pose_drift: np.ndarray | None = None
 
 
 def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
@@ -72,6 +75,18 @@ class MaximumLikelihoodAssociation:
     gates then only bound the candidates and the discard band; particles that
     disagree on an ambiguous measurement keep both hypotheses alive.
 
+    With ``inflate_pose=True`` (and the drift on), a particle that re-observes
+    a landmark also takes that landmark's revisit drift D into its pose
+    covariance, P <- P + D, before the proposal update (Eqs. 6-8); D is zero
+    for a landmark matched in the previous scan and grows with the time
+    since. The update can then move the pose as far as the gate let the match
+    be, and Eq. 9 weighs the match with the uncertainty the gate allowed.
+    Without it, P is one step's noise (resampling has collapsed the rest),
+    which ranks a particle that closes a loop below one that starts a
+    duplicate. Within a scan a particle takes the largest drift of its
+    re-observed landmarks once: each further landmark adds only the excess of
+    its drift's trace over what the scan has added.
+
     Parameters
     ----------
     model : RangeBearingModel
@@ -87,10 +102,14 @@ class MaximumLikelihoodAssociation:
         The map estimate's threshold on the existence counters.
     sample : bool
         Draw each particle's association instead of taking the most likely one.
+    inflate_pose : bool
+        Add the chosen landmark's revisit drift to the pose covariance before the update.
     """
 
     name = "ml"
     supports_exact_weight = False
+    #: whether ``inflate_pose`` applies (JCBB pairs a scan jointly and leaves the pose covariance alone)
+    inflates_pose = True
 
     #: the compiled kernels of the filter (None: numpy); set by :meth:`from_settings`
     compiled: CompiledSteps | None = None
@@ -108,7 +127,7 @@ class MaximumLikelihoodAssociation:
         noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction, settings.divergence_nis)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
-                   settings.report_after, settings.sample_association)  # fmt: skip
+                   settings.report_after, settings.sample_association, settings.revisit_inflation)  # fmt: skip
         made.compiled = compiled
         return made
 
@@ -123,6 +142,7 @@ class MaximumLikelihoodAssociation:
         guard: DivergenceGuard | None = None,
         report_after: int = 0,
         sample: bool = False,
+        inflate_pose: bool = False,
     ) -> None:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
@@ -130,6 +150,7 @@ class MaximumLikelihoodAssociation:
         self.guard = guard or DivergenceGuard()
         self.report_after = int(report_after)
         self.sample = bool(sample)
+        self.inflate_pose = bool(inflate_pose) and drift is not None and self.inflates_pose
         self.rng: np.random.Generator | None = None
         # a measurement that starts (or is discarded from) a landmark is weighted like one at
         # the new-landmark gate with covariance R: the likelihood of "this is something new"
@@ -161,8 +182,10 @@ class MaximumLikelihoodAssociation:
 
     def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The most probable particle's map, each landmark averaged over the particles that agree with it
-        (those whose existence counter has reached ``report_after``)."""
-        best = int(np.argmax(weights))
+        (those whose existence counter has reached ``report_after``). Particles whose weights tie with the
+        largest to a relative 1e-9 (resampled copies, which the backends' rounding alone can separate) go to
+        the lowest index."""
+        best = int(np.flatnonzero(weights >= weights.max() * (1.0 - 1e-9))[0])
         slots, means, covs = ps.map_around(best, weights, self.gate_accept)
         if self.report_after > 0:
             keep = ps.existence[best, slots] >= self.report_after
@@ -198,8 +221,10 @@ class MaximumLikelihoodAssociation:
             s = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
             s = s + hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2)  # zero for FastSLAM 1.0
             s_plain = s
+            drift = None
             if self.drift is not None:
-                s = s + hs @ self.drift.drift(ps, cols, self.scan) @ np.swapaxes(hs, -1, -2)
+                drift = self.drift.drift(ps, cols, self.scan)  # (N, C, 3, 3)
+                s = s + hs @ drift @ np.swapaxes(hs, -1, -2)
             innovation = wrapped_difference(z, z_hat, model.angle_dims)
             d2, det = mahalanobis_2d(innovation, s)
             log_likelihood = loglik_from_mahalanobis_2d(d2, det)
@@ -224,7 +249,10 @@ class MaximumLikelihoodAssociation:
         best_log_likelihood = np.where(found, log_likelihood[rows, best], 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):  # rows without a candidate
             d2_plain = mahalanobis_2d(innovation[rows, best], s_plain[rows, best])[0]
-        return Choice(slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept), nearby, correction)
+        pose_drift = drift[rows, best] if self.inflate_pose and drift is not None else None
+        return Choice(
+            slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept), nearby, correction, pose_drift
+        )
 
     def _draw(self, log_likelihood: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each particle's drawn hypothesis among the columns of ``log_likelihood`` (N, C) and a new
@@ -283,14 +311,31 @@ class _MLScan:
         self.drifting = np.zeros(shape, dtype=bool)  # matched only thanks to the drift
         self.nearby = np.zeros(ps.n)  # per particle: measurements with a mapped landmark nearby
         self.failed = np.zeros(ps.n)  # ... of which failed the gates
+        self.inflated = np.zeros(ps.n)  # per particle: trace of the drift added to P in this scan
 
     def decide(self, k: int) -> Decision:
-        """The maximum-likelihood decision for measurement ``k`` with the particles as they are now."""
+        """The maximum-likelihood decision for measurement ``k`` with the particles as they are now (and, with
+        ``inflate_pose``, the updating particles' pose covariances widened by their landmarks' drift)."""
         choice = self.owner.associate(self.ps, self.z[k], self.matched)
+        if choice.pose_drift is not None:
+            self._inflate(np.flatnonzero(choice.status == UPDATE), choice.pose_drift)
         return self._record(
             choice.slots, choice.status, choice.log_likelihood, choice.consistent, choice.nearby,
             choice.weight_correction,
         )  # fmt: skip
+
+    def _inflate(self, rows: np.ndarray, pose_drift: np.ndarray) -> None:
+        """P <- P + D (1 - t0 / t) for the particles ``rows`` whose drift trace t (position block) exceeds the
+        t0 already added in this scan: each particle takes its scan's largest drift once."""
+        drift = pose_drift[rows]
+        trace = drift[:, 0, 0] + drift[:, 1, 1]
+        before = self.inflated[rows]
+        grow = trace > before
+        if not grow.any():
+            return
+        rows, drift, trace, before = rows[grow], drift[grow], trace[grow], before[grow]
+        self.ps.pose_covs[rows] += drift * (1.0 - before / trace)[:, None, None]
+        self.inflated[rows] = trace
 
     def _record(
         self,

@@ -28,13 +28,17 @@ Matrix = tuple[tuple[float, ...], ...]
 
 #: Estimator settings recommended per dataset (``EpisodeLog.metadata["source"]``), then per
 #: association (``"any"``: every one). Victoria Park: a wide new-landmark gate, because trees
-#: stand close together and a wrongly started landmark costs more than a discarded detection.
+#: stand close together and a wrongly started landmark costs more than a discarded detection; and
+#: no ``revisit_inflation``: with it the whole-log mean ATEs rose from 1.9-2.2 m to 6.4-29.7 m and
+#: every run was flagged (``benchmarks/results/victoria_park_revisit_inflation.json``).
 #: UTIAS MRCLAM, ML association: sampled association, because its landmarks stand 0.18-0.28 m
 #: apart and the most likely one is often not the measured one (``benchmarks/bench_utias.py``:
-#: with it no run of 75 ended above dead reckoning; JCBB searches a scan jointly instead).
+#: with it no run of 75 ended above dead reckoning; JCBB searches a scan jointly instead), and no
+#: ``revisit_inflation``: with it the 5-seed mean ATEs rose from 0.73-0.81 m to 1.27-1.71 m and 19
+#: of 75 runs ended above dead reckoning (``benchmarks/results/utias_revisit_inflation_numba.json``).
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
-    "victoria_park": {"any": {"gate_new": 40.0}},
-    "utias": {"ml": {"sample_association": True}},
+    "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
+    "utias": {"ml": {"sample_association": True, "revisit_inflation": False}},
 }
 
 
@@ -97,6 +101,16 @@ class FastSLAMSettings:
         drift since a landmark's last match (:class:`agents.fastslam.drift.RevisitDrift`).
     max_revisit_drift : float
         Cap on that drift's position standard deviation [m] (np.inf lifts it).
+    revisit_inflation : bool
+        ML association with the revisit drift: a particle that re-observes a
+        landmark adds that landmark's drift to its pose covariance before the
+        proposal update (the largest of a scan's, once), so that on a loop
+        closure the update and its weight (Eq. 9) see the drift the gate allowed
+        (:class:`agents.fastslam.ml.MaximumLikelihoodAssociation`). Not for
+        JCBB; without a proposal (FastSLAM 1.0) there is no drift. It kept
+        every 10-lap simulated run on track, but made both bundled real logs
+        worse, and :data:`DATASET_SETTINGS` turns it off for them: measure it
+        on a real log before trusting it there.
     sensor_range, field_of_view : float
         Sensor reach [m] and field of view [rad] for the existence counters.
     keep_after : float
@@ -130,15 +144,15 @@ class FastSLAMSettings:
     divergence_fraction : float
         0.45, from measured shares: healthy runs stayed at or below 0.37
         (Victoria Park, whole log) and 0.34 (paper41, high noise, clutter); the
-        two ML runs of ``benchmarks/bench_long_runs.py`` that drift 48-60 m over
-        10 laps reach 0.47 and 0.51; a sensor turned by 90 degrees mid-run, 0.9.
+        two ML runs of ``benchmarks/bench_long_runs.py`` that drifted 48-60 m over
+        10 laps without ``revisit_inflation`` reached 0.47 and 0.51; a sensor turned by 90 degrees mid-run, 0.9.
         A heuristic with a narrow margin: read the flag as a warning.
     divergence_nis : float
         200, from measured 50-scan means of the NIS (2 for a consistent
         filter): at most 10.5 in the healthy 10-lap paper41 runs (high noise,
         ``gate_accept`` 9.21 or 13.8), 50.6 in the 100 ML runs of
         ``benchmarks/bench_association.py`` and 9.3 on Victoria Park, 250-362 in the
-        10-lap ML runs that drift 50-75 m. On UTIAS MRCLAM, whose ML maps
+        10-lap ML runs that drifted 50-75 m without ``revisit_inflation``. On UTIAS MRCLAM, whose ML maps
         merge landmarks, 21-640. ``inf`` turns it off and saves the NIS's
         cost (a two-lap paper41 hybrid run with ML association, 100
         particles: 3.83 s without, 4.16 s with).
@@ -167,6 +181,7 @@ class FastSLAMSettings:
     gate_new: float = 18.4
     revisit_drift: bool = True
     max_revisit_drift: float = 2.0
+    revisit_inflation: bool = True
     sensor_range: float = math.inf
     field_of_view: float = 2 * math.pi
     keep_after: float = math.inf
@@ -226,7 +241,7 @@ class FastSLAMSettings:
             "divergence_nis",
         ):
             put(name, _number(getattr(self, name), name))
-        for name in ("exact_weight", "revisit_drift", "sample_association", "record_nis"):
+        for name in ("exact_weight", "revisit_drift", "revisit_inflation", "sample_association", "record_nis"):
             put(name, _boolean(getattr(self, name), name))
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive duration [s], got {self.dt!r}")

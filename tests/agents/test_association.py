@@ -229,6 +229,43 @@ def test_revisit_drift_reassociates_a_landmark_seen_long_ago(revisit_drift, land
         assert np.all(ps.last_seen[:, 0] == 1)  # matched only thanks to the drift: it keeps running
 
 
+@pytest.mark.parametrize("revisit_inflation", [False, True])
+def test_revisit_inflation_lets_the_update_close_the_loop(revisit_inflation):
+    # FastSLAM 2.0's linearised update, whose gain along the range is D / (D + Sigma + sigma_r^2) exactly
+    est = make_ml(n=5, revisit_inflation=revisit_inflation, name="fastslam2")
+    ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    association = est.association  # 99 blind scans, 98 of them since the landmark's last match: D = 0.98 m^2 I
+    for _ in range(99):
+        association.scan += 1
+        association.drift.record(ps, np.broadcast_to(np.diag([0.01, 0.01, 1e-6]), (ps.n, 3, 3)), association.scan)
+    ps.last_seen[:, 0] = 1
+    est.update(np.array([-1]), np.array([10.7]), np.array([0.0]))  # the landmark 0.7 m farther than mapped
+    assert np.all(ps.exists.sum(axis=1) == 1)  # re-associated either way (the gate has the drift)
+    proposal_x = est.last_proposal[0][:, 0]  # the proposal's mean, before the pose is drawn from it
+    if revisit_inflation:  # P + D lets the proposal move the pose: 0.7 m back, less the landmark's own share
+        np.testing.assert_allclose(proposal_x, -0.7 * 0.98 / (0.98 + 0.01 + SIGMA_R**2), rtol=1e-6)
+    else:  # P is zero after the reset: the update cannot move the pose
+        np.testing.assert_array_equal(proposal_x, 0.0)
+
+
+def test_revisit_inflation_adds_a_scans_largest_drift_once():
+    est = make_ml(n=3)
+    est.reset(np.zeros(3))
+    ps = est.particles
+    scan = est.association.begin_scan(ps, np.array([-1]), np.array([[10.0, 0.0]]), ps.pose_covs.copy())
+    small, large = np.diag([0.1, 0.1, 0.01]), np.diag([0.3, 0.5, 0.02])
+    rows = np.array([0, 1])
+    scan._inflate(rows, np.broadcast_to(small, (3, 3, 3)))
+    np.testing.assert_allclose(ps.pose_covs[:2], np.broadcast_to(small, (2, 3, 3)))
+    scan._inflate(np.array([1]), np.broadcast_to(large, (3, 3, 3)))  # a larger drift adds only the excess
+    np.testing.assert_allclose(np.trace(ps.pose_covs[1, :2, :2]), 0.8)
+    np.testing.assert_allclose(ps.pose_covs[1], small + large * (1 - 0.2 / 0.8))
+    before = ps.pose_covs.copy()
+    scan._inflate(rows, np.broadcast_to(small, (3, 3, 3)))  # not above what the scan added: nothing
+    np.testing.assert_array_equal(ps.pose_covs, before)
+    assert np.all(ps.pose_covs[2] == 0)  # a particle that re-observed nothing keeps its P
+
+
 def test_ml_grows_the_landmark_arrays(rng):
     est = make_ml(landmark_capacity=2)
     drive(est, 30, rng)
@@ -268,9 +305,10 @@ def test_bad_association_options(kwargs, culprit):
 
 
 # benchmarks/bench_association.py (benchmarks/results/association.json), 50 paired runs: 1.5 x the
-# largest path and map errors (ml: 1.94 m, 2.30 m; with clutter: 1.49 m, 1.46 m), and the most
-# spurious landmarks that survived with clutter (3); the ml runs of these seeds left none.
-ML_BOUNDS = {"ml": (2.9, 3.5, 3), "ml_clutter": (2.2, 2.2, 3)}
+# largest path and map errors (ml: 1.57 m, 2.04 m; with clutter: 2.17 m, 2.69 m). These three seeds
+# leave at most 1 spurious landmark; over the 50 runs, those whose map partly diverged keep up to 15
+# (ml) and 24 (clutter).
+ML_BOUNDS = {"ml": (2.4, 3.1, 3), "ml_clutter": (3.3, 4.0, 3)}
 
 
 @pytest.mark.slow
@@ -330,7 +368,9 @@ def test_report_after_leaves_unconfirmed_landmarks_out_of_the_map():
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("guard", "sign"),
-    [({}, "failed the gates"), ({"divergence_fraction": 1.0}, "NIS")],  # a share can never exceed 1: NIS alone
+    # a share can never exceed 1: NIS alone. With the revisit drift in the pose covariance the turned sensor's
+    # 50-scan NIS peaks at 141, below the limit (the failed share, 0.91, flags it): the NIS case runs without it
+    [({}, "failed the gates"), ({"divergence_fraction": 1.0, "revisit_inflation": False}, "NIS")],
 )
 def test_a_run_made_to_diverge_is_flagged(guard, sign):
     import dataclasses
@@ -359,3 +399,13 @@ def test_in_view_keeps_a_five_percent_margin_inside_the_range_and_the_field_of_v
     counters = ExistenceCounters(RangeBearingModel(), sensor_range=10.0, field_of_view=2.0)
     ranges, bearings = np.array([9.4, 9.6, 5.0, 5.0]), np.array([0.0, 0.0, 0.94, -0.96])
     assert counters.in_view(ranges, bearings).tolist() == [True, False, True, False]
+
+
+def test_the_map_estimate_breaks_a_weight_tie_by_the_lowest_index():
+    est = make_ml(n=3)
+    ps = _planted(est, [[10.0, 0.0], [0.0, 10.0]], [np.eye(2) * 0.01] * 2, [5, 5])
+    ps.exists[1, 1] = False  # particle 1 holds one landmark, particles 0 and 2 two
+    tied = np.array([0.1, 0.45 - 1e-15, 0.45])  # 1 and 2 tie but for rounding
+    assert len(est.association.map_estimate(ps, tied)[0]) == 1  # particle 1, not 2 (argmax would give 2)
+    clear = np.array([0.2, 0.3, 0.5])
+    assert len(est.association.map_estimate(ps, clear)[0]) == 2
