@@ -43,6 +43,8 @@ def test_every_route_gives_the_same_settings(logs, which, name):
     assert reference.gate_new == expected.get("gate_new", 18.4)
     assert (which == "victoria") == (reference.gate_new == 40.0)
     assert reference.sample_association == (which == "utias")
+    # revisit_inflation: on by default, off for both real logs under ML association (JCBB and known ignore it)
+    assert reference.revisit_inflation == expected.get("revisit_inflation", True)
 
 
 def test_dataset_recommendations_depend_on_the_association(logs):
@@ -59,6 +61,10 @@ def test_dataset_recommendations_depend_on_the_association(logs):
     assert all(settings_for(victoria, association=a).gate_new == 40.0 for a in ("ml", "jcbb", "known"))
     assert settings_for(victoria, association="ml", gate_new=25.0).gate_new == 25.0
     assert not settings_for(logs["sim"], association="ml").sample_association
+    assert settings_for(logs["sim"], association="ml").revisit_inflation
+    assert not settings_for(utias, association="ml").revisit_inflation
+    assert not settings_for(victoria, association="ml").revisit_inflation
+    assert settings_for(victoria, association="ml", revisit_inflation=True).revisit_inflation
 
 
 def test_env_and_config_routes_agree(paper41_log):
