@@ -305,10 +305,11 @@ def test_bad_association_options(kwargs, culprit):
 
 
 # benchmarks/bench_association.py (benchmarks/results/association.json), 50 paired runs: 1.5 x the
-# largest path and map errors (ml: 1.57 m, 2.04 m; with clutter: 2.17 m, 2.69 m). These three seeds
-# leave at most 1 spurious landmark; over the 50 runs, those whose map partly diverged keep up to 15
-# (ml) and 24 (clutter).
-ML_BOUNDS = {"ml": (2.4, 3.1, 3), "ml_clutter": (3.3, 4.0, 3)}
+# largest path and map errors, the tighter of now (ml: 1.57 m, 2.04 m; with clutter: 2.17 m, 2.69 m)
+# and before revisit_inflation (ml: 1.94 m, 2.30 m; with clutter: 1.49 m, 1.46 m), so that the new
+# default loosens no bound. These three seeds leave at most 1 spurious landmark; over the 50 runs,
+# those whose map partly diverged keep up to 15 (ml) and 24 (clutter).
+ML_BOUNDS = {"ml": (2.4, 3.1, 3), "ml_clutter": (2.2, 2.2, 3)}
 
 
 @pytest.mark.slow
