@@ -28,3 +28,21 @@ def test_nearest_landmark_error_counts_measurements_nearer_another_landmark(utia
     assert nearest_landmark_error(relabelled) == (1.0, 2)
     relabelled.scan_true_ids[0] = exact_log.scan_true_ids[0]
     assert nearest_landmark_error(relabelled) == (0.5, 2)
+
+
+def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):
+    import agents
+    from bench_long_runs import one_seed
+
+    made = []
+    for_log = agents.for_log
+
+    def spy(name, log, **kwargs):
+        made.append((kwargs["association"], kwargs.get("backend")))
+        return for_log(name, log, **kwargs)
+
+    monkeypatch.setattr(agents, "for_log", spy)
+    out = one_seed((0, 1, 5, {"association": "jcbb", "backend": "numpy"}))
+    # the known run keeps the true ids, the estimated one runs JCBB; the other options reach both
+    assert made == [("known", "numpy"), ("jcbb", "numpy")]
+    assert out["association"] == "jcbb" and np.isfinite(out["ml"]["final_position_error_m"])

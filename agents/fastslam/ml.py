@@ -31,7 +31,7 @@ class Choice(NamedTuple):
     association, log(sum of the hypotheses' likelihoods) - log(the drawn
     one's), added to every particle's log-weight (None: the most likely is taken);
     ``pose_drift`` (N, 3, 3): the revisit drift of each particle's chosen
-    landmark (None: the drift is off).
+    landmark, for ``inflate_pose`` (None: the drift or the inflation is off).
     """
 
     slots: np.ndarray

@@ -144,16 +144,18 @@ class FastSLAMSettings:
     divergence_fraction : float
         0.45, from measured shares: healthy runs stayed at or below 0.37
         (Victoria Park, whole log) and 0.34 (paper41, high noise, clutter); the
-        two ML runs of ``benchmarks/bench_long_runs.py`` that drifted 48-60 m over
-        10 laps without ``revisit_inflation`` reached 0.47 and 0.51; a sensor turned by 90 degrees mid-run, 0.9.
-        A heuristic with a narrow margin: read the flag as a warning.
+        two ML runs of ``benchmarks/bench_long_runs.py`` that drifted 48-60 m
+        over 10 laps without ``revisit_inflation`` reached 0.47 and 0.51; a
+        sensor turned by 90 degrees mid-run, 0.9. A heuristic with a narrow
+        margin: read the flag as a warning.
     divergence_nis : float
         200, from measured 50-scan means of the NIS (2 for a consistent
         filter): at most 10.5 in the healthy 10-lap paper41 runs (high noise,
         ``gate_accept`` 9.21 or 13.8), 50.6 in the 100 ML runs of
-        ``benchmarks/bench_association.py`` and 9.3 on Victoria Park, 250-362 in the
-        10-lap ML runs that drifted 50-75 m without ``revisit_inflation``. On UTIAS MRCLAM, whose ML maps
-        merge landmarks, 21-640. ``inf`` turns it off and saves the NIS's
+        ``benchmarks/bench_association.py`` and 9.3 on Victoria Park, 250-362
+        in the 10-lap ML runs that drifted 50-75 m without
+        ``revisit_inflation``. On UTIAS MRCLAM, whose ML maps merge landmarks,
+        21-640. ``inf`` turns it off and saves the NIS's
         cost (a two-lap paper41 hybrid run with ML association, 100
         particles: 3.83 s without, 4.16 s with).
     backend : {"numba", "numpy"}
