@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+import agents
 from agents.models import RangeBearingModel
 from slam_env.datasets import load_utias
 
@@ -31,7 +32,6 @@ def test_nearest_landmark_error_counts_measurements_nearer_another_landmark(utia
 
 
 def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):
-    import agents
     from bench_long_runs import one_seed
 
     made = []
