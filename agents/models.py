@@ -8,6 +8,7 @@ the order of :data:`slam_env.RANGE` and :data:`slam_env.BEARING`.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Protocol
 
 import numpy as np
@@ -209,10 +210,31 @@ class RangeBearingModel:
     ``h(s, mu) = (sqrt(dx^2 + dy^2), wrap(atan2(dy, dx) - phi))`` with
     ``(dx, dy) = mu - (x, y)``; inverse
     ``h^-1(z, s) = (x + r cos(phi + b), y + r sin(phi + b))``.
+
+    ``range_noise_per_m`` [m of noise per m of range] makes the noise grow with the measured
+    range r: ``R(z) = R + diag((range_noise_per_m * r)^2, 0)`` (:meth:`noise_cov`), the law of
+    ``slam_env.NoiseConfig.sigma_r_per_m``. Taken at the measured range, not a particle's
+    predicted one, R(z) is the same for every particle and landmark a measurement is tried on.
     """
 
     #: Index of the bearing in a measurement (an angle output for the GWI rules).
     angle_dims: tuple[int, ...] = (BEARING,)
+    range_noise_per_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        value = self.range_noise_per_m
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"range_noise_per_m must be a finite number >= 0 [m/m], got {value!r}")
+
+    def noise_cov(self, base: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """R(z) for measurements ``z`` (..., 2): (..., 2, 2) from ``base`` (2, 2), the noise at zero range;
+        ``base`` itself when the noise does not grow with the range (it broadcasts)."""
+        if self.range_noise_per_m == 0.0:
+            return base
+        z = np.asarray(z, dtype=np.float64)
+        out = np.array(np.broadcast_to(base, (*z.shape[:-1], 2, 2)), dtype=np.float64)
+        out[..., RANGE, RANGE] += (self.range_noise_per_m * z[..., RANGE]) ** 2
+        return out
 
     def check_measurements(self, z: np.ndarray) -> None:
         """Refuse measurements (K, 2) this model cannot have produced: a negative range."""
@@ -285,3 +307,15 @@ def motion_model_for(metadata: dict, wheelbase: float = 4.0) -> MotionModel:
     if kind == "truck":
         return TruckModel(**metadata.get("truck", {}))
     raise ValueError(f"unknown motion_model {kind!r} in the log's metadata; expected bicycle, unicycle or truck")
+
+
+def measurement_noise_at(model: object, base: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """R(z) of a measurement ``model``: its ``noise_cov(base, z)`` (:meth:`RangeBearingModel.noise_cov`), or
+    the constant ``base`` for a model without one (a plug-in's)."""
+    noise_cov = getattr(model, "noise_cov", None)
+    return base if noise_cov is None else noise_cov(base, z)
+
+
+def noise_grows_with_range(model: object) -> bool:
+    """Whether a measurement ``model``'s R depends on the measurement (``range_noise_per_m`` > 0)."""
+    return bool(getattr(model, "range_noise_per_m", 0.0))

@@ -3,7 +3,8 @@ estimators (100 particles unless ``--particles``), with known and with estimated
 
 Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]
 [--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]
-[--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--particles 100] [--true-path]``; writes
+[--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--particles 100] [--max-range 9] [--true-path]
+[--range-residuals]``; writes
 benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
 ``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``);
 ``--option`` sets estimator settings (as ``slam-run --option``); ``--seeds`` are the estimators' seeds
@@ -71,8 +72,40 @@ def nearest_landmark_error(log: Any) -> tuple[float, int]:
     model = RangeBearingModel()
     z_hat = model.predict(pose[ok][:, None, :], log.true_landmarks[None, :, :])  # (Z, M, 2)
     innovation = wrapped_difference(z[:, None, :], z_hat, model.angle_dims)
-    d2 = mahalanobis_2d(innovation, log.config.measurement_noise_cov)[0]
+    grown = RangeBearingModel(range_noise_per_m=log.config.noise.sigma_r_per_m)
+    noise = np.broadcast_to(grown.noise_cov(log.config.measurement_noise_cov, z), (len(z), 2, 2))  # R at each range
+    d2 = mahalanobis_2d(innovation, noise[:, None])[0]
     return float(np.mean(np.argmin(d2, axis=1) != log.scan_true_ids[ok])), int(ok.sum())
+
+
+RANGE_BINS_M = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 9.0)
+
+
+def range_residuals(path: Path) -> str:
+    """``--range-residuals``: the measurements' range and bearing residuals against the true pose and map,
+    pooled over robots 1-5, per range bin: the median and the robust standard deviation (interquartile
+    range / 1.349), the figures behind ``UTIAS_NOISE``'s growth with the range."""
+    residuals, ranges = [], []
+    model = RangeBearingModel()
+    for robot in range(1, 6):
+        log = load_utias(path, robot)
+        pose = log.true_poses[np.repeat(log.scan_steps, np.diff(log.scan_offsets))]
+        ok = np.isfinite(pose).all(axis=1) & (log.scan_true_ids >= 0)
+        z_hat = model.predict(pose[ok], log.true_landmarks[log.scan_true_ids[ok]])
+        z = np.column_stack([log.scan_ranges, log.scan_bearings])[ok]
+        residuals.append(wrapped_difference(z, z_hat, model.angle_dims))
+        ranges.append(z_hat[:, 0])
+    res, true_range = np.concatenate(residuals), np.concatenate(ranges)
+    lines = ["| true range [m] | measurements | range: median, robust std [m] | bearing: robust std [rad] |",
+             "|---|---:|---|---:|"]  # fmt: skip
+    for lo, hi in zip((0.0, *RANGE_BINS_M[:-1]), RANGE_BINS_M, strict=True):
+        sel = res[(true_range >= lo) & (true_range < hi)]
+        if len(sel) < 20:
+            continue
+        q = np.percentile(sel, [25, 75], axis=0)
+        robust = (q[1] - q[0]) / 1.349
+        lines.append(f"| {lo:g}-{hi:g} | {len(sel)} | {np.median(sel[:, 0]):+.3f}, {robust[0]:.3f} | {robust[1]:.4f} |")
+    return "\n".join(lines)
 
 
 def pin_to_truth(agent: Any, log: Any) -> None:
@@ -98,10 +131,10 @@ def pin_to_truth(agent: Any, log: Any) -> None:
 
 
 def one_robot(
-    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int],
+    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float],
 ) -> list[dict]:
-    path, robot, options, associations, estimators, noise, seeds, true_path, particles = task
-    log = load_utias(path, robot, noise=dataclasses.replace(UTIAS_NOISE, **noise))
+    path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range = task
+    log = load_utias(path, robot, noise=dataclasses.replace(UTIAS_NOISE, **noise), max_range=max_range)
     if true_path:
         log = dataclasses.replace(log, initial_pose=log.true_poses[np.isfinite(log.true_poses).all(axis=1)][0])
     rows = []
@@ -136,6 +169,7 @@ def one_robot(
                         "landmarks": int(m["landmarks"]),
                         "wall_time_s": m["wall_time_s"],
                         "log_duration_s": float(log.times[-1]),
+                        "max_range_m": float(max_range),
                     }
                 )
     return rows
@@ -144,11 +178,9 @@ def one_robot(
 def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, name: str = "utias",
          associations: tuple[str, ...] = ASSOCIATIONS, estimators: tuple[str, ...] = ESTIMATORS,
          noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False,
-         particles: int = 100) -> list[dict]:  # fmt: skip
-    tasks = [
-        (str(path), k, dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path, particles)
-        for k in range(1, 6)
-    ]
+         particles: int = 100, max_range: float = UTIAS_SENSOR.max_range) -> list[dict]:  # fmt: skip
+    common = (dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path, particles)
+    tasks = [(str(path), k, *common, max_range) for k in range(1, 6)]
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, tasks) for r in part]
     save_result(name, rows, indent=1)
@@ -203,13 +235,21 @@ if __name__ == "__main__":
     parser.add_argument("--associations", nargs="+", choices=["known", "ml", "jcbb"], default=list(ASSOCIATIONS))
     parser.add_argument("--estimators", nargs="+", choices=[*ESTIMATORS, "fastslam1"], default=list(ESTIMATORS))
     parser.add_argument("--log-noise", action="append", default=[], metavar="KEY=VALUE",
-                        help="the filters' noise, repeatable: sigma_v, sigma_g, sigma_r, sigma_b")  # fmt: skip
+                        help="the filters' noise, repeatable: sigma_v, sigma_g, sigma_r, sigma_b, "
+                        "sigma_r_per_m")  # fmt: skip
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="an estimator setting, repeatable (as slam-run --option): miss_penalty=0.3")  # fmt: skip
     parser.add_argument("--seeds", nargs="+", type=int, default=[1], help="the estimators' seeds (default 1)")
     parser.add_argument("--particles", type=int, default=100, help="particles per filter (100)")
     parser.add_argument("--true-path", action="store_true", help="diagnostic: pin every particle to the true pose")
+    parser.add_argument("--range-residuals", action="store_true",
+                        help="print the measurements' residuals per range bin (with the truth) and stop")  # fmt: skip
+    parser.add_argument("--max-range", type=float, default=UTIAS_SENSOR.max_range,
+                        help="drop measurements beyond this range [m] (default 9: keeps all)")  # fmt: skip
     args = parser.parse_args()
+    if args.range_residuals:
+        print(range_residuals(args.path))
+        raise SystemExit(0)
     options = dict(parse_option(text) for text in args.option)
     if args.backend:
         options["backend"] = args.backend
@@ -218,5 +258,5 @@ if __name__ == "__main__":
     if unknown:
         parser.error(f"--log-noise: unknown name(s) {sorted(unknown)}")
     rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
-                tuple(args.seeds), args.true_path, args.particles)  # fmt: skip
+                tuple(args.seeds), args.true_path, args.particles, args.max_range)  # fmt: skip
     print(table(rows))

@@ -186,20 +186,25 @@ class NoiseConfig(_Config):
     sigma_g : float
         Odometry steering angle noise [rad].
     sigma_r : float
-        Range noise [m].
+        Range noise [m] (at zero range when ``sigma_r_per_m`` is set).
     sigma_b : float
         Bearing noise [rad].
+    sigma_r_per_m : float
+        Growth of the range noise with the range [m of noise per m of range]: a measurement at
+        range r has range variance ``sigma_r**2 + (sigma_r_per_m * r)**2``, as a camera that
+        ranges by apparent size has. 0 (the default) keeps the range noise constant.
     """
 
     sigma_v: float = 0.3
     sigma_g: float = math.radians(1.0)
     sigma_r: float = 0.1
     sigma_b: float = math.radians(1.0)
+    sigma_r_per_m: float = 0.0
 
     PRESETS: ClassVar[tuple[str, ...]] = ("low", "high", "bailey")
 
     def __post_init__(self) -> None:
-        for name in ("sigma_v", "sigma_g", "sigma_r", "sigma_b"):
+        for name in ("sigma_v", "sigma_g", "sigma_r", "sigma_b", "sigma_r_per_m"):
             self._check(name, nonnegative=True)
 
     @classmethod
@@ -217,8 +222,15 @@ class NoiseConfig(_Config):
 
     @property
     def measurement_noise_cov(self) -> np.ndarray:
-        """R = diag(sigma_r^2, sigma_b^2), shape (2, 2), [m^2, rad^2]."""
+        """R = diag(sigma_r^2, sigma_b^2), shape (2, 2), [m^2, rad^2] (at zero range; see ``sigma_r_per_m``)."""
         return np.diag([self.sigma_r**2, self.sigma_b**2])
+
+    def range_std(self, ranges: np.ndarray) -> np.ndarray:
+        """The range noise's standard deviation [m] at each of ``ranges`` [m]."""
+        ranges = np.asarray(ranges, dtype=np.float64)
+        if self.sigma_r_per_m == 0.0:
+            return np.full(ranges.shape, self.sigma_r)
+        return np.sqrt(self.sigma_r**2 + (self.sigma_r_per_m * ranges) ** 2)
 
 
 #: The named noise levels (sigma_v [m/s], sigma_g [rad], sigma_r [m], sigma_b [rad]): ``low`` and ``high``

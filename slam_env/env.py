@@ -208,7 +208,6 @@ class LandmarkSLAMEnv(gym.Env):
             }
         )
         self._noise_std = np.array([self.config.noise.sigma_v, self.config.noise.sigma_g])
-        self._measurement_std = (self.config.noise.sigma_r, self.config.noise.sigma_b)
         self._renderer: Any = None  # a slam_env.render.Renderer, made on the first render()
         self.overlay: Any = None  # a slam_env.Overlay or None
         self._space: pymunk.Space | None = None
@@ -259,14 +258,14 @@ class LandmarkSLAMEnv(gym.Env):
                 pose,
                 self.scenario.landmarks,
                 self.config.sensor,
-                self._measurement_std,
+                self.config.noise,
                 self._sensor_rng,
                 self._space if len(self.scenario.walls) else None,
             )
             sensor = self.config.sensor
             if self.hide_ids or sensor.clutter_rate > 0 or sensor.detection_probability < 1:
                 scan, self._last_true_ids = corrupt_scan(
-                    scan, sensor, self._measurement_std, self._sensor_rng, hide_ids=self.hide_ids
+                    scan, sensor, self.config.noise, self._sensor_rng, hide_ids=self.hide_ids
                 )
             else:
                 self._last_true_ids = scan[0].copy()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 
-from slam_env.config import SensorConfig
+from slam_env.config import NoiseConfig, SensorConfig
 from slam_env.geometry import wrap_angle
 from slam_env.vehicle import WALL_CATEGORY
 
@@ -69,29 +69,38 @@ def observe_landmarks(
     pose: np.ndarray,
     landmarks: np.ndarray,
     config: SensorConfig,
-    measurement_std: tuple[float, float],
+    noise: NoiseConfig,
     rng: np.random.Generator,
     space: pymunk.Space | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Visible landmarks with N(0, R) noise added to range [m] and bearing [rad].
 
-    Parameters are those of :func:`visible_landmarks`, plus ``measurement_std``
-    (sigma_r [m], sigma_b [rad]) and the generator that draws the noise. The
+    Parameters are those of :func:`visible_landmarks`, plus the ``noise``
+    (``sigma_r``, ``sigma_b`` and ``sigma_r_per_m``: the range noise grows with the
+    true range) and the generator that draws the noise. The
     noisy bearing is wrapped into [-pi, pi). A detection whose noisy range
     falls below zero (a landmark closer than a few sigma_r) is lost: a range
     sensor returns no negative range, and the estimators refuse one.
     """
     ids, ranges, bearings = visible_landmarks(pose, landmarks, config, space)
-    noise = rng.standard_normal((ids.size, 2)) * np.asarray(measurement_std)
-    noisy = ranges + noise[:, RANGE]
+    draws = _measurement_noise(rng, ranges, noise)
+    noisy = ranges + draws[:, RANGE]
     kept = noisy >= 0.0
-    return ids[kept], noisy[kept], wrap_angle(bearings[kept] + noise[kept, BEARING])
+    return ids[kept], noisy[kept], wrap_angle(bearings[kept] + draws[kept, BEARING])
+
+
+def _measurement_noise(rng: np.random.Generator, ranges: np.ndarray, noise: NoiseConfig) -> np.ndarray:
+    """(K, 2) range [m] and bearing [rad] noise for measurements at the true ``ranges``."""
+    draws = rng.standard_normal((ranges.size, 2))
+    if noise.sigma_r_per_m == 0.0:  # the constant R, as one product (what the seeded outputs were drawn with)
+        return draws * np.array([noise.sigma_r, noise.sigma_b])
+    return draws * np.column_stack([noise.range_std(ranges), np.full(ranges.size, noise.sigma_b)])
 
 
 def corrupt_scan(
     scan: tuple[np.ndarray, np.ndarray, np.ndarray],
     config: SensorConfig,
-    measurement_std: tuple[float, float],
+    noise: NoiseConfig,
     rng: np.random.Generator,
     *,
     hide_ids: bool = False,
@@ -117,10 +126,10 @@ def corrupt_scan(
         count = min(int(rng.poisson(config.clutter_rate)), config.clutter_slots)
         r = config.max_range * np.sqrt(rng.random(count))
         b = (rng.random(count) - 0.5) * config.field_of_view
-        noise = rng.standard_normal((count, 2)) * np.asarray(measurement_std)
+        draws = _measurement_noise(rng, r, noise)
         ids = np.concatenate([ids, np.full(count, -1, dtype=np.int64)])
-        ranges = np.concatenate([ranges, r + noise[:, RANGE]])
-        bearings = np.concatenate([bearings, wrap_angle(b + noise[:, BEARING])])
+        ranges = np.concatenate([ranges, r + draws[:, RANGE]])
+        bearings = np.concatenate([bearings, wrap_angle(b + draws[:, BEARING])])
     if hide_ids or config.clutter_rate > 0:
         order = rng.permutation(ids.size)
         ids, ranges, bearings = ids[order], ranges[order], bearings[order]

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from agents.experiment.plugins import BASELINES, probe_log, resolve_agent
-from agents.experiment.spec import DatasetLogs, ExperimentSpec, SimulatedLogs
+from agents.experiment.spec import NOISE_FIELDS, DatasetLogs, ExperimentSpec, SimulatedLogs
 from agents.fastslam import PRESETS, FastSLAMSettings, for_log
 from agents.fastslam.presets import plan_options
 
@@ -68,13 +68,14 @@ def add_log_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--clutter", type=float, default=0.0, help="simulated false detections per scan (0)")
     parser.add_argument("--duration", type=float, default=None, help="datasets: use the first S seconds of each log")
-    parser.add_argument("--max-range", type=float, default=None, help="victoria: drop detections beyond M m (30)")
+    parser.add_argument("--max-range", type=float, default=None,
+                        help="drop detections beyond M m (victoria: 30; utias: 9, all)")  # fmt: skip
     parser.add_argument("--truck", action="append", default=[], metavar="KEY=VALUE",
                         help="victoria: truck geometry [m], repeatable: wheelbase, encoder_offset, laser_x (3.78), "
                         "laser_y (0.5)")  # fmt: skip
     parser.add_argument("--log-noise", action="append", default=[], metavar="KEY=VALUE",
                         help="datasets: the filters' noise, repeatable: sigma_v [m/s], sigma_g [rad], sigma_r [m], "
-                        "sigma_b [rad]")  # fmt: skip
+                        "sigma_b [rad], sigma_r_per_m [m/m]")  # fmt: skip
 
 
 def add_estimator_arguments(parser: argparse.ArgumentParser) -> None:
@@ -185,7 +186,7 @@ def spec_from_arguments(
             raise ValueError(f"utias runs are robots 1-5: --seed {first} and --runs {runs} do not fit")
         robots = tuple(range(first, first + runs)) if args.dataset == "utias" else (1,)
         truck = _pairs(args.truck, "--truck", ("wheelbase", "encoder_offset", "laser_x", "laser_y"))
-        log_noise = _pairs(args.log_noise, "--log-noise", ("sigma_v", "sigma_g", "sigma_r", "sigma_b"))
+        log_noise = _pairs(args.log_noise, "--log-noise", NOISE_FIELDS)
         logs = DatasetLogs(args.dataset, args.path, robots, args.duration, args.max_range, truck, log_noise)
     association = args.association or ("ml" if (args.dataset == "victoria" or args.hide_ids) else "known")
     options = [parse_option(text) for text in args.option]

@@ -24,6 +24,8 @@ __all__ = ["DEFAULT_AGENTS", "DatasetLogs", "ExperimentSpec", "SimulatedLogs", "
 DEFAULT_AGENTS = ("fastslam2", "ufastslam", "hybrid")
 FORMAT = "agents.experiment/2"
 DATASETS = ("utias", "victoria")
+#: The fields of a log's noise model that ``--log-noise`` and a sweep's dataset noise may set.
+NOISE_FIELDS = tuple(f.name for f in dataclasses.fields(slam_env.NoiseConfig))
 #: Bounds on an experiment's size: 10^5 seeds per noise level, 10^3 laps per run.
 MAX_RUNS, MAX_LOOPS = 100_000, 1_000
 
@@ -133,11 +135,13 @@ class DatasetLogs:
     duration : float, optional
         Use the first ``duration`` seconds of each log.
     max_range : float, optional
-        Victoria Park: drop detections beyond this range [m] (default 30 m, as published).
+        Drop detections beyond this range [m] (Victoria Park: default 30 m, as published; UTIAS: 9 m,
+        which keeps all).
     truck : tuple of (name, value)
         Victoria Park: overrides of the truck geometry (``slam_env.datasets.VICTORIA_TRUCK``).
     noise : tuple of (name, value)
-        Overrides of the dataset's noise (``sigma_v``, ``sigma_g``, ``sigma_r``, ``sigma_b``).
+        Overrides of the dataset's noise (``sigma_v``, ``sigma_g``, ``sigma_r``, ``sigma_b``,
+        ``sigma_r_per_m``).
     """
 
     dataset: str
@@ -159,8 +163,8 @@ class DatasetLogs:
 
         base = datasets.UTIAS_NOISE if self.dataset == "utias" else datasets.VICTORIA_NOISE
         dataclasses.replace(base, **dict(self.noise))  # a bad noise value fails here, before any work
-        if self.dataset != "victoria" and (self.truck or self.max_range is not None):
-            raise ValueError("truck and max_range apply to the victoria dataset only")
+        if self.dataset != "victoria" and self.truck:
+            raise ValueError("truck applies to the victoria dataset only")
         valid = range(1, 6) if self.dataset == "utias" else range(1, 2)
         bad = [r for r in self.robots if r not in valid]
         if bad:
@@ -184,9 +188,9 @@ class DatasetLogs:
 
         base = datasets.UTIAS_NOISE if self.dataset == "utias" else datasets.VICTORIA_NOISE
         noise = dc.replace(base, **dict(self.noise))
-        if self.dataset == "utias":
-            return datasets.load_utias(self.path, index, noise=noise, duration=self.duration)
         extra: dict[str, Any] = {} if self.max_range is None else {"max_range": self.max_range}
+        if self.dataset == "utias":
+            return datasets.load_utias(self.path, index, noise=noise, duration=self.duration, **extra)
         return datasets.load_victoria(self.path, noise=noise, truck=dict(self.truck), duration=self.duration, **extra)
 
     def identity(self) -> dict[str, Any]:

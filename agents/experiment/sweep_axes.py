@@ -10,7 +10,7 @@ from typing import Any
 
 import slam_env
 from agents.experiment.plugins import resolve_agent
-from agents.experiment.spec import DATASETS, DatasetLogs
+from agents.experiment.spec import DATASETS, NOISE_FIELDS, DatasetLogs
 from agents.fastslam.plan import is_plan_code, parse_plan, plan_code
 
 __all__ = [
@@ -28,7 +28,6 @@ __all__ = [
 DATASET_NOISE = "dataset"
 #: The fields a dataset entry's table may have (of :class:`agents.experiment.spec.DatasetLogs`).
 DATASET_FIELDS = ("dataset", "path", "robots", "duration", "max_range", "truck")
-_NOISE_FIELDS = ("sigma_v", "sigma_g", "sigma_r", "sigma_b")
 
 
 def canonical_plan(plan: str) -> str:
@@ -74,8 +73,8 @@ def _noise_values(noise: str) -> tuple[tuple[str, float], ...]:
     for part in noise.split(","):
         key, _, raw = part.partition("=")
         key = key.strip()
-        if key not in _NOISE_FIELDS:
-            raise ValueError(f"noise {noise!r}: unknown field {key!r}; expected some of {list(_NOISE_FIELDS)}")
+        if key not in NOISE_FIELDS:
+            raise ValueError(f"noise {noise!r}: unknown field {key!r}; expected some of {list(NOISE_FIELDS)}")
         try:
             values[key] = float(raw)
         except ValueError:

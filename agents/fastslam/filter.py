@@ -37,6 +37,7 @@ from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
 from agents.fastslam.proposal import GWIProposal, MotionSampling, PoseStep
 from agents.fastslam.resampling import maybe_resample
 from agents.fastslam.settings import FastSLAMSettings
+from agents.models import measurement_noise_at
 
 __all__ = ["SLOTS", "FastSLAM", "Plan"]
 
@@ -248,17 +249,16 @@ class FastSLAM:
                 if not chosen.size:
                     continue
                 slots = decision.slots[chosen]
+                noise = measurement_noise_at(self.measurement_model, self.measurement_noise_cov, z[k])
                 if wanted == NEW:
                     slots = scan.place_new(chosen, slots)
                     initialise_landmarks(
-                        ps, self.transforms, self.measurement_model, self.measurement_noise_cov, chosen, slots, z[k],
-                        self.compiled,
-                    )  # fmt: skip
+                        ps, self.transforms, self.measurement_model, noise, chosen, slots, z[k], self.compiled
+                    )
                     continue
                 loglik = update_landmarks(
-                    ps, self.transforms, self.measurement_model, self.measurement_noise_cov, chosen, slots, z[k],
-                    self.compiled,
-                )  # fmt: skip
+                    ps, self.transforms, self.measurement_model, noise, chosen, slots, z[k], self.compiled
+                )
                 if wanted == UPDATE and self.pose_step.weighs_by_landmark_update:
                     log_w[chosen] += loglik
         ps.log_weights = ps.log_weights + log_w

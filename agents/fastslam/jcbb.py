@@ -27,6 +27,7 @@ from agents.fastslam.association import DISCARD, NEW, UPDATE, Decision
 from agents.fastslam.ml import MaximumLikelihoodAssociation, _MLScan
 from agents.fastslam.particles import ParticleSet
 from agents.gwi.gaussian import loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
+from agents.models import measurement_noise_at
 
 __all__ = ["JointCompatibilityAssociation", "JointScanPlan", "joint_search"]
 
@@ -60,8 +61,9 @@ def joint_search(
         The individually compatible pairs (the only ones searched).
     hs : ndarray, shape (C, 2, 3)
         d h / d pose at each candidate.
-    blocks : ndarray, shape (C, 2, 2)
-        Hm Sigma Hm^T + R (+ the revisit drift) of each candidate, without the pose term.
+    blocks : ndarray, shape (C, 2, 2) or (K, C, 2, 2)
+        Hm Sigma Hm^T + R (+ the revisit drift) of each candidate, without the pose term; per
+        measurement too where R grows with the range.
     pose_cov : ndarray, shape (3, 3)
         The particle's predicted pose covariance P (correlates the pairs).
     probability : float
@@ -78,6 +80,7 @@ def joint_search(
         False when the budget ran out.
     """
     k_count = innovation.shape[0]
+    blocks = np.broadcast_to(blocks, (*innovation.shape[:2], 2, 2))
     options = [np.flatnonzero(compatible[k]) for k in range(k_count)]
     best: list[int] = [-1] * k_count
     best_score: tuple[int, float] = (0, math.inf)  # (pairs, joint distance)
@@ -88,8 +91,8 @@ def joint_search(
         cs = [c for _, c in pairs]
         a = hs[cs].reshape(-1, 3)
         s = a @ pose_cov @ a.T
-        for i, c in enumerate(cs):
-            s[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] += blocks[c]
+        for i, (k, c) in enumerate(pairs):
+            s[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] += blocks[k, c]
         nu = innovation[ks, cs].reshape(-1)
         try:
             return float(nu @ np.linalg.solve(s, nu))
@@ -198,15 +201,16 @@ class JointCompatibilityAssociation(MaximumLikelihoodAssociation):
         with np.errstate(divide="ignore", invalid="ignore"):
             z_hat = model.predict(ps.poses[:, None, :], mu)  # (N, C, 2)
             hs, hm = model.jacobians(ps.poses[:, None, :], mu)
-            blocks = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
-            pose_term = hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2)
+            noise = np.broadcast_to(measurement_noise_at(model, self.measurement_noise_cov, z), (k_count, 2, 2))
+            blocks = (hm @ sigma @ np.swapaxes(hm, -1, -2))[:, None] + noise[None, :, None]  # (N, K, C, 2, 2)
+            pose_term = (hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2))[:, None]
             plain = blocks + pose_term
             if self.drift is not None:
-                blocks = blocks + hs @ self.drift.drift(ps, cols, self.scan) @ np.swapaxes(hs, -1, -2)
+                blocks = blocks + (hs @ self.drift.drift(ps, cols, self.scan) @ np.swapaxes(hs, -1, -2))[:, None]
             s = blocks + pose_term
             innovation = wrapped_difference(z[None, :, None, :], z_hat[:, None], model.angle_dims)  # (N, K, C, 2)
-            d2, det = mahalanobis_2d(innovation, s[:, None])
-            d2_plain = mahalanobis_2d(innovation, plain[:, None])[0]
+            d2, det = mahalanobis_2d(innovation, s)
+            d2_plain = mahalanobis_2d(innovation, plain)[0]
             log_likelihood = loglik_from_mahalanobis_2d(d2, det)
         held = ps.exists[:, cols][:, None, :] & np.isfinite(d2)
         compatible = held & (d2 < self.gate_accept)
@@ -253,4 +257,6 @@ class _JointScan(_MLScan):
             slots = np.where(joint, plan.best_slot[:, k], slots)
             best_log_likelihood = np.where(joint, plan.log_likelihood[:, k], best_log_likelihood)
             consistent = np.where(joint, plan.consistent[:, k], consistent)
-        return self._record(slots, status, best_log_likelihood, consistent, nearby)
+        return self._record(
+            slots, status, best_log_likelihood, consistent, nearby, self.owner.new_landmark_log_likelihood(self.z[k])
+        )

@@ -45,7 +45,7 @@ from agents.fastslam.proposal import draw_from_proposal, joint_index
 from agents.gwi import PointRule, wrap_angle
 from agents.gwi.gaussian import gaussian_loglik_2d, kalman_update, wrapped_difference
 from agents.gwi.rules import point_transform
-from agents.models import MotionModel, RangeBearingModel
+from agents.models import MotionModel, RangeBearingModel, measurement_noise_at
 
 __all__ = ["AugmentedUnscentedProposal"]
 
@@ -151,7 +151,8 @@ class AugmentedUnscentedProposal:
         prior_mean, prior_cov = ps.poses[at], ps.pose_covs[at]
         mu, sigma = ps.landmark_means[lm], ps.landmark_covs[lm]
         wm, wc = self.rule.weights(self.dim)
-        joint = np.concatenate([self.points[at], self.noise_points[at]], axis=-1)  # (r, p, 5)
+        noise = measurement_noise_at(model, self.measurement_noise_cov, z)
+        joint = np.concatenate([self.points[at], self._noise_points_for(at, noise)], axis=-1)  # (r, p, 5)
 
         def measure(points: np.ndarray) -> np.ndarray:  # Eq. 8: the landmark mean held fixed
             return model.predict(points[..., :3], mu[:, None, :]) + points[..., 3:]
@@ -159,12 +160,23 @@ class AugmentedUnscentedProposal:
         predicted = point_transform(measure, joint, wm, wc, angle_dims=model.angle_dims)  # Eqs. 9-11
         cross = predicted.cross[:, :3, :]
         step = kalman_update(prior_mean, prior_cov, cross, predicted, z, np.zeros((2, 2)), model.angle_dims)
-        log_w = self._log_weight(prior_mean, prior_cov, cross, mu, sigma, z)
+        log_w = self._log_weight(prior_mean, prior_cov, cross, mu, sigma, z, noise)
         ps.poses[at] = step.mean
         ps.poses[at, 2] = wrap_angle(ps.poses[at, 2])
         ps.pose_covs[at] = step.cov
         self._refresh(ps, at)
         return log_w
+
+    def _noise_points_for(self, at: Any, noise: np.ndarray) -> np.ndarray:
+        """The measurement-noise part of the points ``at``, for a measurement whose R(z) is ``noise``: drawn with
+        the constant R, they are mapped by A = chol(R(z)) chol(R)^-1. The noise block is uncorrelated with the
+        pose's, so the mapped points are a point set of N(0, A R A^T) = N(0, R(z)) beside the same pose points."""
+        assert self.noise_points is not None
+        points = self.noise_points[at]
+        if noise is self.measurement_noise_cov:  # R does not grow with the range
+            return points
+        a_transposed = np.linalg.solve(np.linalg.cholesky(self.measurement_noise_cov).T, np.linalg.cholesky(noise).T)
+        return points @ a_transposed
 
     def _log_weight(
         self,
@@ -174,6 +186,7 @@ class AugmentedUnscentedProposal:
         mu: np.ndarray,
         sigma: np.ndarray,
         z: np.ndarray,
+        noise: np.ndarray,
     ) -> np.ndarray:
         """Eqs. 24-25 at the pose before this landmark's update (module docstring)."""
         model = self.measurement_model
@@ -185,7 +198,7 @@ class AugmentedUnscentedProposal:
             return model.jacobians(prior_mean, m)[1]
 
         landmark = self.transforms.transform("landmark_update", h, mu, sigma, h_jacobian, model.angle_dims)
-        s_bar = landmark.cov + self.measurement_noise_cov
+        s_bar = landmark.cov + noise
         pose_part = np.swapaxes(cross, -1, -2) @ _pseudo_inverse_psd(prior_cov) @ cross
         l_t = pose_part + s_bar
         l_t = 0.5 * (l_t + np.swapaxes(l_t, -1, -2))

@@ -12,7 +12,7 @@ from agents.fastslam.plan import SlotTransforms
 from agents.fastslam.proposal import joint_index
 from agents.gwi.angles import wrap_angle
 from agents.gwi.gaussian import kalman_update
-from agents.models import RangeBearingModel
+from agents.models import RangeBearingModel, measurement_noise_at
 
 __all__ = ["initialise_landmarks", "innovation_nis", "scan_nis", "update_landmarks"]
 
@@ -56,7 +56,8 @@ def scan_nis(
     model: RangeBearingModel,
     measurement_noise_cov: np.ndarray,
 ) -> float:
-    """A scan's NIS: per re-observed measurement, the weighted mean over the particles that re-observed it of
+    """A scan's NIS (R at each measurement's range, :meth:`RangeBearingModel.noise_cov`): per re-observed
+    measurement, the weighted mean over the particles that re-observed it of
     :func:`innovation_nis` (the pre-scan ``weights`` and ``predicted`` poses); then the mean over the scan's
     re-observed measurements (2 for a consistent filter), leaving out those whose particles all carry zero
     weight. NaN for a scan that re-observes nothing.
@@ -70,7 +71,7 @@ def scan_nis(
     slots = np.concatenate([s for _, s, _ in found])
     measured = np.repeat(np.array([z for _, _, z in found]), [len(r) for r, _, _ in found], axis=0)
     nis = innovation_nis(
-        model, measurement_noise_cov, predicted[0][rows], predicted[1][rows],
+        model, measurement_noise_at(model, measurement_noise_cov, measured), predicted[0][rows], predicted[1][rows],
         ps.landmark_means[rows, slots], ps.landmark_covs[rows, slots], measured,
     )  # fmt: skip
     w = weights[rows]

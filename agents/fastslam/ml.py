@@ -13,7 +13,7 @@ from agents.fastslam.drift import RevisitDrift
 from agents.fastslam.existence import ExistenceCounters
 from agents.fastslam.particles import ParticleSet
 from agents.gwi.gaussian import LOG_2PI, loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
-from agents.models import RangeBearingModel
+from agents.models import RangeBearingModel, measurement_noise_at, noise_grows_with_range
 
 if TYPE_CHECKING:
     from agents.fastslam.backend import CompiledSteps
@@ -152,11 +152,17 @@ class MaximumLikelihoodAssociation:
         self.sample = bool(sample)
         self.inflate_pose = bool(inflate_pose) and drift is not None and self.inflates_pose
         self.rng: np.random.Generator | None = None
-        # a measurement that starts (or is discarded from) a landmark is weighted like one at
-        # the new-landmark gate with covariance R: the likelihood of "this is something new"
-        self.new_landmark_log_likelihood = float(
-            -0.5 * self.gate_new - LOG_2PI - 0.5 * math.log(np.linalg.det(measurement_noise_cov))
-        )
+        self._new_constant = self._new_log_likelihood(measurement_noise_cov)  # with a constant R
+
+    def new_landmark_log_likelihood(self, z: np.ndarray) -> float:
+        """The weight of a measurement ``z`` that starts (or is discarded from) a landmark: that of one at the
+        new-landmark gate with covariance R(z), the likelihood of "this is something new"."""
+        if not noise_grows_with_range(self.model):
+            return self._new_constant
+        return self._new_log_likelihood(measurement_noise_at(self.model, self.measurement_noise_cov, z))
+
+    def _new_log_likelihood(self, noise: np.ndarray) -> float:
+        return float(-0.5 * self.gate_new - LOG_2PI - 0.5 * math.log(np.linalg.det(noise)))
 
     @property
     def watches_nis(self) -> bool:
@@ -218,7 +224,7 @@ class MaximumLikelihoodAssociation:
         with np.errstate(divide="ignore", invalid="ignore"):  # empty slots may sit on the pose
             z_hat = model.predict(poses, mu)
             hs, hm = model.jacobians(poses, mu)
-            s = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
+            s = hm @ sigma @ np.swapaxes(hm, -1, -2) + measurement_noise_at(model, self.measurement_noise_cov, z)
             s = s + hs @ ps.pose_covs[:, None] @ np.swapaxes(hs, -1, -2)  # zero for FastSLAM 1.0
             s_plain = s
             drift = None
@@ -235,7 +241,7 @@ class MaximumLikelihoodAssociation:
         log_likelihood = np.where(available, log_likelihood, -np.inf)
         correction = None
         if self.sample:
-            best, correction = self._draw(log_likelihood)
+            best, correction = self._draw(log_likelihood, self.new_landmark_log_likelihood(z))
         else:
             best = np.argmax(log_likelihood, axis=1)
         rows = np.arange(n)
@@ -254,14 +260,12 @@ class MaximumLikelihoodAssociation:
             slots, status, best_log_likelihood, found & (d2_plain < self.gate_accept), nearby, correction, pose_drift
         )
 
-    def _draw(self, log_likelihood: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _draw(self, log_likelihood: np.ndarray, new_log_likelihood: float) -> tuple[np.ndarray, np.ndarray]:
         """Each particle's drawn hypothesis among the columns of ``log_likelihood`` (N, C) and a new
-        landmark (column C), by the Gumbel-max trick, and the log-weight correction log(sum of the
-        likelihoods) - log(the drawn one's), in the search's linearised likelihoods (an update keeps its
-        plan's own weight term beside it)."""
-        hypotheses = np.concatenate(
-            [log_likelihood, np.full((len(log_likelihood), 1), self.new_landmark_log_likelihood)], axis=1
-        )
+        landmark (column C, ``new_log_likelihood``), by the Gumbel-max trick, and the log-weight correction
+        log(sum of the likelihoods) - log(the drawn one's), in the search's linearised likelihoods (an update
+        keeps its plan's own weight term beside it)."""
+        hypotheses = np.concatenate([log_likelihood, np.full((len(log_likelihood), 1), new_log_likelihood)], axis=1)
         assert self.rng is not None  # reset(rng) demands it when sampling
         drawn = np.argmax(hypotheses + self.rng.gumbel(size=hypotheses.shape), axis=1)
         total = np.logaddexp.reduce(hypotheses, axis=1)
@@ -279,7 +283,7 @@ class MaximumLikelihoodAssociation:
         association cost independent of the map's size.
         """
         world = self.model.inverse(z, ps.poses)  # (N, 2)
-        r_cov = self.measurement_noise_cov
+        r_cov = measurement_noise_at(self.model, self.measurement_noise_cov, z)
         if self.compiled is not None:  # the same window, computed in place (agents.fastslam.kernels)
             drift = self.drift
             window = None if drift is None else drift.spread_window(ps, cols, self.scan)
@@ -321,7 +325,7 @@ class _MLScan:
             self._inflate(np.flatnonzero(choice.status == UPDATE), choice.pose_drift)
         return self._record(
             choice.slots, choice.status, choice.log_likelihood, choice.consistent, choice.nearby,
-            choice.weight_correction,
+            self.owner.new_landmark_log_likelihood(self.z[k]), choice.weight_correction,
         )  # fmt: skip
 
     def _inflate(self, rows: np.ndarray, pose_drift: np.ndarray) -> None:
@@ -344,6 +348,7 @@ class _MLScan:
         best_log_likelihood: np.ndarray,
         consistent: np.ndarray,
         nearby: np.ndarray,
+        new_log_likelihood: float,
         weight_correction: np.ndarray | None = None,
     ) -> Decision:
         """The bookkeeping of one measurement's decision: matched, drifting and ambiguous landmarks, the
@@ -362,9 +367,7 @@ class _MLScan:
         self.ambiguous = _fit_columns(self.ambiguous, ps.capacity)
         self.ambiguous[discard, slots[discard]] = True
         weight_rows = np.concatenate([new, discard])
-        terms = np.concatenate(
-            [np.full(new.size, self.owner.new_landmark_log_likelihood), best_log_likelihood[discard]]
-        )
+        terms = np.concatenate([np.full(new.size, new_log_likelihood), best_log_likelihood[discard]])
         if weight_correction is not None:  # sampled: every particle is weighted by the sum of the likelihoods
             terms = np.concatenate([terms + weight_correction[weight_rows], weight_correction[update]])
             weight_rows = np.concatenate([weight_rows, update])

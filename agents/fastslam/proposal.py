@@ -25,7 +25,7 @@ from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SAMPLING, SlotTransforms
 from agents.gwi import psd_sqrt, wrap_angle
 from agents.gwi.gaussian import gaussian_loglik, gaussian_loglik_2d, kalman_update, wrapped_difference
-from agents.models import MotionModel, RangeBearingModel
+from agents.models import MotionModel, RangeBearingModel, measurement_noise_at
 
 __all__ = ["GWIProposal", "MotionSampling", "PoseStep", "draw_from_proposal", "joint_index"]
 
@@ -203,11 +203,11 @@ class GWIProposal:
         """Eqs. 6-8 for one re-observed landmark of the particles ``rows``; returns Eq. 9's terms."""
         n = len(rows)
         at, lm = joint_index(ps.n, rows, slots)
+        noise = measurement_noise_at(self.measurement_model, self.measurement_noise_cov, z)
         if self.compiled is not None:
             fast = self.compiled.proposal_update(
-                ps.poses[at], ps.pose_covs[at], ps.landmark_means[lm], ps.landmark_covs[lm], z,
-                self.measurement_noise_cov,
-            )  # fmt: skip
+                ps.poses[at], ps.pose_covs[at], ps.landmark_means[lm], ps.landmark_covs[lm], z, noise
+            )
             if fast is not None:
                 ps.poses[at], ps.pose_covs[at] = fast[0], fast[1]
                 return fast[2]
@@ -221,9 +221,7 @@ class GWIProposal:
         out = self.transforms.transform(
             "proposal_update", model.predict_joint, mean, cov, model.jacobian_joint, model.angle_dims
         )
-        step = kalman_update(
-            mean[:, :3], cov[:, :3, :3], out.cross[:, :3, :], out, z, self.measurement_noise_cov, model.angle_dims
-        )
+        step = kalman_update(mean[:, :3], cov[:, :3, :3], out.cross[:, :3, :], out, z, noise, model.angle_dims)
         step.mean[:, 2] = wrap_angle(step.mean[:, 2])
         ps.poses[at] = step.mean
         ps.pose_covs[at] = step.cov
@@ -263,7 +261,7 @@ class GWIProposal:
         for landmark_id, zk in reobserved:
             mu, sigma = ps.landmark_means[:, landmark_id], ps.landmark_covs[:, landmark_id]
             _, hm = model.jacobians(ps.poses, mu)
-            p_zz = hm @ sigma @ np.swapaxes(hm, -1, -2) + self.measurement_noise_cov
+            p_zz = hm @ sigma @ np.swapaxes(hm, -1, -2) + measurement_noise_at(model, self.measurement_noise_cov, zk)
             log_w += gaussian_loglik_2d(wrapped_difference(zk, model.predict(ps.poses, mu), model.angle_dims), p_zz)
         try:
             log_w += gaussian_loglik(ps.poses, *predicted, angle_dims=(2,))

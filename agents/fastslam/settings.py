@@ -32,13 +32,16 @@ Matrix = tuple[tuple[float, ...], ...]
 #: no ``revisit_inflation``: with it the whole-log mean ATEs rose from 1.9-2.2 m to 6.4-29.7 m and
 #: every run was flagged (``benchmarks/results/victoria_park_revisit_inflation.json``).
 #: UTIAS MRCLAM, ML association: sampled association, because its landmarks stand 0.18-0.28 m
-#: apart and the most likely one is often not the measured one (``benchmarks/bench_utias.py``:
-#: with it no run of 75 ended above dead reckoning; JCBB searches a scan jointly instead), and no
-#: ``revisit_inflation``: with it the 5-seed mean ATEs rose from 0.73-0.81 m to 1.27-1.71 m and 19
-#: of 75 runs ended above dead reckoning (``benchmarks/results/utias_revisit_inflation_numba.json``).
+#: apart and the most likely one is often not the measured one (JCBB searches a scan jointly
+#: instead); landmarks kept for good once matched 20 times (``keep_after``), because the cameras
+#: detect a landmark in view in only 28-37% of the scans; and no ``revisit_inflation``. Over robots
+#: 1-5 and seeds 1-5 (``benchmarks/bench_utias.py``, numba) the mean ATEs are 0.40-0.51 m with
+#: ``keep_after=20`` against 0.46-0.58 m without; with the inflation they rose (with the constant
+#: range noise of before, from 0.73-0.81 m to 1.27-1.71 m, 19 of 75 runs above dead reckoning:
+#: ``benchmarks/results/utias_revisit_inflation_numba.json``).
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
-    "utias": {"ml": {"sample_association": True, "revisit_inflation": False}},
+    "utias": {"ml": {"sample_association": True, "keep_after": 20, "revisit_inflation": False}},
 }
 
 
@@ -344,6 +347,7 @@ def settings_for(source: Any = None, *, n_landmarks: int | None = None, **overri
             "motion_model": motion_model_for(metadata, config.wheelbase),
             "control_noise_cov": config.control_noise_cov,
             "measurement_noise_cov": config.measurement_noise_cov,
+            "measurement_model": RangeBearingModel(range_noise_per_m=config.noise.sigma_r_per_m),
             "dt": config.dt,
             "sensor_range": config.max_range,
             "field_of_view": config.field_of_view,

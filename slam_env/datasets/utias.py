@@ -10,6 +10,7 @@ dropped (and counted), and the ground-truth poses and landmarks are attached.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -26,13 +27,17 @@ __all__ = ["UTIAS_NOISE", "UTIAS_SENSOR", "load_utias"]
 FIRST_LANDMARK_SUBJECT = 6
 ROBOT_SUBJECTS = range(1, 6)
 
-#: Default noise of the filters on MRCLAM, from Dataset 6 robot 1 against its ground truth:
-#: 1-s averages of the odometry differ from the motion capture by 0.0125 m/s and 0.035 rad/s
-#: (0.1 m/s and 0.29 rad/s per sample at the ~67 Hz odometry rate, rounded up here); range and
-#: bearing residuals have robust standard deviations of 0.079 m and 0.011 rad (inflated for the
-#: 0.04 m range bias and for outliers). ``sigma_g`` is the angular-velocity noise [rad/s] of
+#: Default noise of the filters on MRCLAM, from Dataset 6 against its ground truth: 1-s averages
+#: of robot 1's odometry differ from the motion capture by 0.0125 m/s and 0.035 rad/s (0.1 m/s and
+#: 0.29 rad/s per sample at the ~67 Hz odometry rate, rounded up here). The camera's range error
+#: grows with the range: over robots 1-5 its robust standard deviation is 0.07 m at 1-2 m, 0.18 m
+#: at 3-4 m and 0.21-0.26 m beyond 4 m (``benchmarks/bench_utias.py --range-residuals``), roughly
+#: 0.045 m per m of range; the filters take sqrt(0.05^2 + (0.07 r)^2) [m], inflated for the bias
+#: and the outliers as the bearing's 0.03 rad is against its robust 0.007-0.013 rad. With a
+#: constant sigma_r = 0.1 m (the default before) far measurements misassociated with the
+#: neighbours that stand 0.18-0.28 m apart. ``sigma_g`` is the angular-velocity noise [rad/s] of
 #: the unicycle model.
-UTIAS_NOISE = NoiseConfig(sigma_v=0.1, sigma_g=0.3, sigma_r=0.1, sigma_b=0.03)
+UTIAS_NOISE = NoiseConfig(sigma_v=0.1, sigma_g=0.3, sigma_r=0.05, sigma_b=0.03, sigma_r_per_m=0.07)
 #: The robots' camera: measurements reach 8.6 m and +/- 33 deg in Dataset 6.
 UTIAS_SENSOR = SensorConfig(max_range=9.0, field_of_view=math.radians(66.0), scan_every=1)
 
@@ -53,7 +58,12 @@ def _interpolate_poses(gt: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def load_utias(
-    path: str | Path, robot: int = 1, *, noise: NoiseConfig = UTIAS_NOISE, duration: float | None = None
+    path: str | Path,
+    robot: int = 1,
+    *,
+    noise: NoiseConfig = UTIAS_NOISE,
+    max_range: float = UTIAS_SENSOR.max_range,
+    duration: float | None = None,
 ) -> EpisodeLog:
     """Load one robot of a MRCLAM dataset folder.
 
@@ -66,6 +76,11 @@ def load_utias(
         1 to 5.
     noise : NoiseConfig
         The filters' noise (the log's ``config.noise``); see :data:`UTIAS_NOISE`.
+    max_range : float
+        Measurements beyond this range [m] are dropped and the sensor's reach is set to it (the
+        default, 9 m, keeps all of Dataset 6). The camera's range error grows with the range
+        (see :data:`UTIAS_NOISE`), so a shorter reach keeps the measurements that separate
+        neighbouring landmarks.
     duration : float, optional
         Use only the first ``duration`` seconds of the log.
 
@@ -91,6 +106,8 @@ def load_utias(
         )
     if robot not in ROBOT_SUBJECTS:
         raise ValueError(f"robot must be 1 to 5, got {robot!r}")
+    if isinstance(max_range, bool) or not (isinstance(max_range, (int, float)) and max_range > 0):
+        raise ValueError(f"max_range must be a positive distance [m], got {max_range!r}")
     barcodes = read_table(folder / "Barcodes.dat", 2).astype(np.int64)
     landmarks = read_table(folder / "Landmark_Groundtruth.dat", 5)
     odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
@@ -109,8 +126,9 @@ def load_utias(
     subject = np.array([subject_of_barcode.get(int(b), -1) for b in measurements[:, 1]])
     is_robot = np.isin(subject, list(ROBOT_SUBJECTS))
     is_landmark = np.isin(subject, subjects)
-    kept = measurements[is_landmark]
-    ids = np.array([landmark_id[int(s)] for s in subject[is_landmark]], dtype=np.int64)
+    in_reach = measurements[:, 2] <= max_range
+    kept = measurements[is_landmark & in_reach]
+    ids = np.array([landmark_id[int(s)] for s in subject[is_landmark & in_reach]], dtype=np.int64)
     scan_times, first = np.unique(kept[:, 0], return_index=True)
     bounds = np.append(first, len(kept))
     scans = [slice(bounds[i], bounds[i + 1]) for i in range(len(scan_times))]
@@ -138,7 +156,11 @@ def load_utias(
         initial_pose=initial,
         true_landmarks=landmarks[:, 1:3],
         # the nominal step is the odometry period: the filters scale Q by nominal / actual duration
-        config=EnvConfig(dt=float(np.median(np.diff(odo_times))), sensor=UTIAS_SENSOR, noise=noise),
+        config=EnvConfig(
+            dt=float(np.median(np.diff(odo_times))),
+            sensor=dataclasses.replace(UTIAS_SENSOR, max_range=float(max_range)),
+            noise=noise,
+        ),
         name=f"utias/{folder.name}/robot{robot}",
         metadata={
             "source": "utias",
@@ -148,6 +170,8 @@ def load_utias(
             "time_offset_s": t0,
             "dropped_robot_measurements": int(is_robot.sum()),
             "dropped_unknown_barcodes": int((~is_robot & ~is_landmark).sum()),
+            "max_range_m": float(max_range),
+            "measurements_beyond_range": int((is_landmark & ~in_reach).sum()),
             "landmark_subjects": subjects.tolist(),
         },
     )

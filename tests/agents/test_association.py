@@ -410,3 +410,59 @@ def test_the_map_estimate_breaks_a_weight_tie_by_the_lowest_index():
     assert len(est.association.map_estimate(ps, tied)[0]) == 1  # particle 1, not 2 (argmax would give 2)
     clear = np.array([0.2, 0.3, 0.5])
     assert len(est.association.map_estimate(ps, clear)[0]) == 2
+
+
+@pytest.mark.parametrize(
+    ("name", "association", "backend", "sample"),
+    [
+        ("fastslam1", "known", "numpy", False),
+        ("fastslam2", "ml", "numpy", True),
+        ("hybrid", "ml", "numba", False),
+        ("ufastslam", "jcbb", "numpy", False),
+        ("ufastslam-kim", "ml", "numpy", False),
+    ],
+)
+def test_range_growing_noise_is_the_constant_noise_of_the_measured_range(name, association, backend, sample):
+    """Every measurement at range 6 m: a filter whose range noise grows by 0.05 m per m of range is, step for step,
+    the filter with sigma_r^2 = 0.1^2 + (0.05 * 6)^2 (landmarks started, updated and weighted, poses proposed,
+    associations gated and drawn, with either backend, and Kim et al.'s augmented points mapped to R(z))."""
+    r0, growth = 6.0, 0.05
+    grown = RangeBearingModel(range_noise_per_m=growth)
+    options = {"name": name, "association": association, "backend": backend, "sample_association": sample}
+    filters = [
+        make_ml(measurement_model=m, measurement_noise_cov=np.diag([var, SIGMA_B**2]), **options)
+        for m, var in ((grown, SIGMA_R**2), (RangeBearingModel(), SIGMA_R**2 + (growth * r0) ** 2))
+    ]
+    bearings = [np.array([0.3, -0.4]), np.array([0.31, -0.38]), np.array([0.33, -0.35, 0.9])]
+    for est in filters:
+        est.reset(np.zeros(3))
+        for b in bearings:
+            for _ in range(4):
+                est.predict(np.array([1.0, 0.01]), 0.025)
+            ids = np.arange(len(b)) if association == "known" else np.full(len(b), -1)
+            est.update(ids, np.full(len(b), r0), b)
+    a, b = (est.particles for est in filters)
+    assert a.exists.sum() >= 6  # the third scan's new bearing made a landmark of its own
+    # to rounding: Kim et al.'s UT (alpha = 0.002) amplifies it to about 1e-11
+    np.testing.assert_allclose(a.poses, b.poses, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.pose_covs, b.pose_covs, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.landmark_covs[a.exists], b.landmark_covs[b.exists], rtol=1e-9)
+    np.testing.assert_allclose(a.log_weights, b.log_weights, rtol=0, atol=1e-9)
+
+
+def test_range_growing_noise_widens_a_far_landmark_more():
+    """The same scan under R(z): the landmark started from the 20 m measurement has a range variance
+    (along the ray) of 0.1^2 + (0.05 * 20)^2, the one from 2 m of 0.1^2 + (0.05 * 2)^2."""
+    est = make_ml(name="fastslam1", association="known", measurement_model=RangeBearingModel(range_noise_per_m=0.05))
+    est.reset(np.zeros(3))
+    est.update(np.array([0, 1]), np.array([2.0, 20.0]), np.array([0.0, 0.0]))  # both straight ahead (+x)
+    ps = est.particles
+    np.testing.assert_allclose(ps.landmark_covs[:, 0, 0, 0], SIGMA_R**2 + 0.1**2)
+    np.testing.assert_allclose(ps.landmark_covs[:, 1, 0, 0], SIGMA_R**2 + 1.0**2)
+
+
+def test_a_bad_range_noise_growth_is_named():
+    with pytest.raises(ValueError, match="range_noise_per_m"):
+        RangeBearingModel(range_noise_per_m=-0.1)
+    with pytest.raises(ValueError, match="range_noise_per_m"):
+        RangeBearingModel(range_noise_per_m=float("nan"))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -54,7 +56,9 @@ def test_dataset_recommendations_depend_on_the_association(logs):
     # UTIAS's are for ML association: not for JCBB (which refuses sampling) nor known ids
     for association in ("jcbb", "known"):
         chosen = settings_for(utias, association=association)
-        assert not chosen.sample_association
+        assert not chosen.sample_association and chosen.keep_after == FastSLAMSettings.keep_after
+    assert settings_for(utias, association="ml").keep_after == 20
+    assert settings_for(utias, association="ml", keep_after=math.inf).keep_after == math.inf  # the caller wins
     with pytest.raises(ValueError, match="sample_association"):
         settings_for(utias, association="jcbb", sample_association=True)
     # Victoria Park's gate is for every association; the caller's value still wins
@@ -65,6 +69,9 @@ def test_dataset_recommendations_depend_on_the_association(logs):
     assert not settings_for(utias, association="ml").revisit_inflation
     assert not settings_for(victoria, association="ml").revisit_inflation
     assert settings_for(victoria, association="ml", revisit_inflation=True).revisit_inflation
+    # the dataset's noise model reaches the measurement model: R grows with the range on UTIAS only
+    assert settings_for(utias).measurement_model.range_noise_per_m == utias.config.noise.sigma_r_per_m > 0
+    assert settings_for(victoria).measurement_model.range_noise_per_m == 0.0
 
 
 def test_env_and_config_routes_agree(paper41_log):

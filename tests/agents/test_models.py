@@ -101,3 +101,15 @@ def test_motion_model_for_the_log_metadata():
     assert isinstance(truck, TruckModel) and truck.laser_x == 3.78
     with pytest.raises(ValueError, match="motion_model"):
         motion_model_for({"motion_model": "boat"})
+
+
+def test_range_bearing_noise_grows_with_the_measured_range():
+    base = np.diag([0.1**2, 0.02**2])
+    assert RangeBearingModel().noise_cov(base, np.array([5.0, 0.1])) is base  # constant noise: R itself
+    grown = RangeBearingModel(range_noise_per_m=0.04)
+    np.testing.assert_allclose(grown.noise_cov(base, np.array([5.0, 0.1])), np.diag([0.01 + 0.2**2, 0.02**2]))
+    many = grown.noise_cov(base, np.array([[0.0, 0.0], [10.0, -1.0]]))
+    assert many.shape == (2, 2, 2)
+    np.testing.assert_allclose(many[:, 0, 0], [0.01, 0.01 + 0.4**2])
+    np.testing.assert_allclose(many[:, 1, 1], [0.02**2, 0.02**2])
+    assert base[0, 0] == 0.1**2  # base is not written to

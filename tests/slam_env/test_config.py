@@ -51,6 +51,7 @@ def test_unknown_key_is_named(kind):
         (NoiseConfig, "sigma_v", -0.1),
         (NoiseConfig, "sigma_b", float("nan")),
         (NoiseConfig, "sigma_r", float("inf")),
+        (NoiseConfig, "sigma_r_per_m", -0.01),
         (VehicleConfig, "wheelbase", 0.0),
         (VehicleConfig, "max_steer", float("nan")),
         (SensorConfig, "max_range", -1.0),

@@ -32,6 +32,19 @@ def test_utias_excerpt(utias_excerpt):
     np.testing.assert_allclose(log.initial_pose, [0.1, 0.0, 0.02], atol=1e-9)
 
 
+def test_utias_range_cut(utias_excerpt):
+    """max_range drops the measurements beyond it (the 2.2 m one of the excerpt), counts them and sets the
+    sensor's reach; the default keeps every measurement."""
+    assert load_utias(utias_excerpt, 1).n_scans == 2
+    log = load_utias(utias_excerpt, 1, max_range=2.0)
+    np.testing.assert_array_equal(log.scan_ranges, [1.5])
+    assert log.n_scans == 1 and log.config.sensor.max_range == 2.0
+    assert log.metadata["measurements_beyond_range"] == 1 and log.metadata["max_range_m"] == 2.0
+    for bad in (0.0, -1.0, True, "far"):
+        with pytest.raises(ValueError, match="max_range"):
+            load_utias(utias_excerpt, 1, max_range=bad)
+
+
 def test_utias_errors(utias_excerpt):
     with pytest.raises(FileNotFoundError, match="Robot3_Odometry"):
         load_utias(utias_excerpt, 3)

@@ -331,6 +331,10 @@ def test_dataset_options_enter_the_identity_only_when_given(utias_excerpt):
     plain = DatasetLogs("utias", str(utias_excerpt))
     assert set(plain.identity()) == {"logs", "dataset", "folder", "robots"}  # as before the options entered it
     assert DatasetLogs("utias", str(utias_excerpt), duration=0.5).identity()["duration"] == 0.5
+    cut = DatasetLogs("utias", str(utias_excerpt), max_range=2.0)  # the 2.2 m measurement goes
+    assert cut.identity()["max_range"] == 2.0 and cut.load("utias", 1).n_scans == 1
+    with pytest.raises(ValueError, match="truck"):
+        DatasetLogs("utias", str(utias_excerpt), truck=(("wheelbase", 3.0),))
     assert SweepSpec(plans=("fastslam2",)).identity().keys() == SweepSpec(plans=("LLLL",)).identity().keys()
     with_data = SweepSpec(plans=("fastslam2",), datasets=(f"utias:{utias_excerpt}",))
     shorter = SweepSpec(plans=("fastslam2",), datasets=({"dataset": "utias", "path": str(utias_excerpt),
