@@ -219,7 +219,7 @@ class RangeBearingModel:
 
     #: Index of the bearing in a measurement (an angle output for the GWI rules).
     angle_dims: tuple[int, ...] = (BEARING,)
-    range_noise_per_m: float = 0.0
+    range_noise_per_m: float = dataclasses.field(default=0.0, kw_only=True)
 
     def __post_init__(self) -> None:
         value = self.range_noise_per_m
