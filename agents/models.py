@@ -223,7 +223,9 @@ class RangeBearingModel:
 
     def __post_init__(self) -> None:
         value = self.range_noise_per_m
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise TypeError(f"range_noise_per_m must be a number [m/m], got {value!r}")
+        if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"range_noise_per_m must be a finite number >= 0 [m/m], got {value!r}")
 
     def noise_cov(self, base: np.ndarray, z: np.ndarray) -> np.ndarray:

@@ -466,3 +466,6 @@ def test_a_bad_range_noise_growth_is_named():
         RangeBearingModel(range_noise_per_m=-0.1)
     with pytest.raises(ValueError, match="range_noise_per_m"):
         RangeBearingModel(range_noise_per_m=float("nan"))
+    with pytest.raises(TypeError, match="range_noise_per_m"):
+        RangeBearingModel(range_noise_per_m="0.05")
+    assert RangeBearingModel(range_noise_per_m=np.float32(0.05)).range_noise_per_m == np.float32(0.05)
