@@ -12,7 +12,8 @@ association:
   ``P <- F_s P F_s^T + F_u Q F_u^T`` (the filters' linearised prediction,
   REFERENCE.md section 3), as a ``BetweenFactorPose2`` whose noise is ``P``
   expressed in the end pose's body frame (GTSAM's right perturbation);
-- each measurement as a ``BearingRangeFactor2D`` with noise ``R``;
+- each measurement as a ``BearingRangeFactor2D`` with noise ``R`` (``R(z)`` at its range when the
+  measurement model's noise grows with the range, as the filters take it);
 - a tight prior on the known initial pose.
 
 ``mode="isam2"`` is causal: after each scan iSAM2 updates the solution, and the
@@ -36,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from agents.estimator import SLAMEstimate, check_observation
-from agents.models import BEARING, RANGE, MotionModel
+from agents.models import BEARING, RANGE, MotionModel, RangeBearingModel, measurement_noise_at
 
 __all__ = ["MODES", "SmoothingReference"]
 
@@ -95,6 +96,10 @@ class SmoothingReference:
         Causal newest-pose path, or the batch smoother's path.
     relinearize_threshold : float
         iSAM2's relinearisation threshold (on the update's tangent-space step).
+    measurement_model : RangeBearingModel, optional
+        Where R grows with the range (``range_noise_per_m``), each factor takes R at its measured
+        range (:meth:`RangeBearingModel.noise_cov`); the filters' own model, from
+        :func:`agents.settings_for`.
 
     Raises
     ------
@@ -114,6 +119,7 @@ class SmoothingReference:
         *,
         mode: str = "isam2",
         relinearize_threshold: float = 0.01,
+        measurement_model: RangeBearingModel | None = None,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
@@ -121,9 +127,8 @@ class SmoothingReference:
             raise ValueError(f"dt must be a finite step > 0 [s], got {dt!r}")
         self.motion_model, self.dt, self.mode = motion_model, float(dt), mode
         self.control_noise_cov = _check_cov("control_noise_cov", control_noise_cov, motion_model.control_dim)
-        r = _check_cov("measurement_noise_cov", measurement_noise_cov, 2)
-        order = [BEARING, RANGE]  # GTSAM's BearingRange measures (bearing, range)
-        self._measurement_cov = r[np.ix_(order, order)]
+        self.measurement_noise_cov = _check_cov("measurement_noise_cov", measurement_noise_cov, 2)
+        self.measurement_model = measurement_model if measurement_model is not None else RangeBearingModel()
         self.relinearize_threshold = float(relinearize_threshold)
         self._path: list[np.ndarray] = []
         self._gtsam = _gtsam()
@@ -142,7 +147,7 @@ class SmoothingReference:
         self._isam = gtsam.ISAM2(params)
         self._graph = gtsam.NonlinearFactorGraph()  # every factor (the batch smoother's problem)
         self._new_graph, self._new_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        self._noise_r = gtsam.noiseModel.Gaussian.Covariance(self._measurement_cov)
+        self._noise_r = self._factor_noise(self.measurement_noise_cov)
         start = gtsam.Pose2(*pose)
         prior = gtsam.PriorFactorPose2(self._pose_key(0), start, gtsam.noiseModel.Diagonal.Sigmas(PRIOR_SIGMAS))
         self._add(prior, self._pose_key(0), start)
@@ -265,7 +270,9 @@ class SmoothingReference:
                 point = self._odometry_pose[:2] + r * np.array([math.cos(a), math.sin(a)])
                 self._landmarks[landmark_id] = len(self._landmarks)
                 self._new_values.insert(key, point)
-            self._add(gtsam.BearingRangeFactor2D(k, key, gtsam.Rot2(b), r, self._noise_r))
+            noise = measurement_noise_at(self.measurement_model, self.measurement_noise_cov, np.array([r, b]))
+            factor_noise = self._noise_r if noise is self.measurement_noise_cov else self._factor_noise(noise)
+            self._add(gtsam.BearingRangeFactor2D(k, key, gtsam.Rot2(b), r, factor_noise))
         self._commit()
         self._keyframe += 1
         keyframe = self._isam.calculateEstimate().atPose2(k)
@@ -273,6 +280,10 @@ class SmoothingReference:
         self._odometry_pose = self._keyframe_pose.copy()
         self._odometry_jacobian = np.eye(3)
         self._odometry_cov = np.zeros((3, 3))
+
+    def _factor_noise(self, cov: np.ndarray) -> Any:
+        order = [BEARING, RANGE]  # GTSAM's BearingRange measures (bearing, range)
+        return self._gtsam.noiseModel.Gaussian.Covariance(cov[np.ix_(order, order)])
 
     def _record_step(self) -> None:
         relative = self._gtsam.Pose2(*self._keyframe_pose).between(self._gtsam.Pose2(*self._odometry_pose))

@@ -49,7 +49,10 @@ def _smoothing_reference(log: slam_env.EpisodeLog, mode: str) -> Estimator:
     from agents.reference import SmoothingReference
 
     s = settings_for(log)
-    return SmoothingReference(s.motion_model, s.control_noise_cov, s.measurement_noise_cov, s.dt, mode=mode)
+    return SmoothingReference(
+        s.motion_model, s.control_noise_cov, s.measurement_noise_cov, s.dt, mode=mode,
+        measurement_model=s.measurement_model,
+    )  # fmt: skip
 
 
 _MODULES: dict[str, Any] = {}  # plug-in modules imported by this process, by source

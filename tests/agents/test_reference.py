@@ -147,3 +147,37 @@ def test_slam_compare_reports_each_error_as_a_ratio_to_the_causal_reference(tmp_
     consistency = report[report.index("## Consistency") : report.index("## How many runs")]
     rows = [line for line in consistency.splitlines() if line.startswith("| low | gtsam-isam2 |")]
     assert len(rows) == 1 and rows[0].endswith("| - | - |")  # no NIS: a dash, not "nan"
+
+
+def test_range_growing_noise_is_the_constant_noise_of_the_measured_range(paper41_log):
+    """Every measurement at 6 m: the reference whose range noise grows by 0.05 m per m equals the one with
+    sigma_r^2 = 0.1^2 + (0.05 * 6)^2 (each factor takes R at its range), and differs from the plain 0.1 m."""
+    from agents.models import RangeBearingModel
+
+    s = agents.settings_for(paper41_log)
+    r0, growth, sigma_b = 6.0, 0.05, 0.02
+
+    def run(model, sigma_r):
+        ref = SmoothingReference(s.motion_model, s.control_noise_cov, np.diag([sigma_r**2, sigma_b**2]), s.dt,
+                                 mode="batch", measurement_model=model)  # fmt: skip
+        ref.reset(np.zeros(3))
+        for k in range(4):
+            for _ in range(5):
+                ref.predict(np.array([2.0, 0.05]), 0.025)
+            ref.update(np.array([0, 1]), np.full(2, r0), np.array([0.4, -0.3]) + 0.01 * k)
+        return ref.estimate()
+
+    grown = run(RangeBearingModel(range_noise_per_m=growth), 0.1)
+    same = run(RangeBearingModel(), float(np.hypot(0.1, growth * r0)))
+    plain = run(RangeBearingModel(), 0.1)
+    np.testing.assert_allclose(grown.pose_mean, same.pose_mean, atol=1e-9)
+    np.testing.assert_allclose(grown.landmark_covs, same.landmark_covs, rtol=1e-6)
+    assert not np.allclose(grown.landmark_covs, plain.landmark_covs, rtol=1e-3)
+
+
+def test_the_baseline_takes_the_logs_measurement_model(utias_excerpt):
+    from slam_env.datasets import load_utias
+
+    log = load_utias(utias_excerpt, 1)
+    est = resolve_agent("gtsam-isam2")(log, 10, 0)
+    assert est.measurement_model.range_noise_per_m == log.config.noise.sigma_r_per_m > 0
