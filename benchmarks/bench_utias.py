@@ -81,13 +81,14 @@ def nearest_landmark_error(log: Any) -> tuple[float, int]:
 RANGE_BINS_M = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 9.0)
 
 
-def range_residuals(path: Path) -> str:
+def range_residuals(path: Path, robots: tuple[int, ...] = (1, 2, 3, 4, 5), min_count: int = 20) -> str:
     """``--range-residuals``: the measurements' range and bearing residuals against the true pose and map,
-    pooled over robots 1-5, per range bin: the median and the robust standard deviation (interquartile
-    range / 1.349), the figures behind ``UTIAS_NOISE``'s growth with the range."""
+    pooled over ``robots``, per bin of the true range (bins with at least ``min_count`` measurements): the
+    median and the robust standard deviation (interquartile range / 1.349), the figures behind
+    ``UTIAS_NOISE``'s growth with the range."""
     residuals, ranges = [], []
     model = RangeBearingModel()
-    for robot in range(1, 6):
+    for robot in robots:
         log = load_utias(path, robot)
         pose = log.true_poses[np.repeat(log.scan_steps, np.diff(log.scan_offsets))]
         ok = np.isfinite(pose).all(axis=1) & (log.scan_true_ids >= 0)
@@ -100,7 +101,7 @@ def range_residuals(path: Path) -> str:
              "|---|---:|---|---:|"]  # fmt: skip
     for lo, hi in zip((0.0, *RANGE_BINS_M[:-1]), RANGE_BINS_M, strict=True):
         sel = res[(true_range >= lo) & (true_range < hi)]
-        if len(sel) < 20:
+        if len(sel) < min_count:
             continue
         q = np.percentile(sel, [25, 75], axis=0)
         robust = (q[1] - q[0]) / 1.349

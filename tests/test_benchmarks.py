@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import agents
 from agents.models import RangeBearingModel
@@ -29,6 +30,26 @@ def test_nearest_landmark_error_counts_measurements_nearer_another_landmark(utia
     assert nearest_landmark_error(relabelled) == (1.0, 2)
     relabelled.scan_true_ids[0] = exact_log.scan_true_ids[0]
     assert nearest_landmark_error(relabelled) == (0.5, 2)
+
+
+def test_range_residuals_bin_each_measurement_by_its_true_range(utias_excerpt):
+    """The excerpt's two measurements fall in the bins of their true ranges (one each); each bin's median range
+    residual is that measurement's own, and bins below min_count are left out."""
+    from bench_utias import RANGE_BINS_M, range_residuals
+
+    log = load_utias(utias_excerpt, 1)
+    steps = log.scan_steps[np.repeat(np.arange(log.n_scans), np.diff(log.scan_offsets))]
+    true_range = RangeBearingModel().predict(log.true_poses[steps], log.true_landmarks[log.scan_true_ids])[:, 0]
+    residual = log.scan_ranges - true_range
+    rows = range_residuals(utias_excerpt, robots=(1,), min_count=1).splitlines()[2:]
+    bins = np.searchsorted(RANGE_BINS_M, true_range, side="right")
+    assert bins[0] != bins[1]  # one measurement per bin
+    lows = (0.0, *RANGE_BINS_M)
+    assert [row.split(" | ")[0] for row in rows] == [f"| {lows[i]:g}-{RANGE_BINS_M[i]:g}" for i in sorted(bins)]
+    assert [row.split(" | ")[1] for row in rows] == ["1", "1"]
+    medians = [float(row.split(" | ")[2].split(",")[0]) for row in rows]
+    assert medians == pytest.approx(residual[np.argsort(bins)], abs=5e-4)
+    assert len(range_residuals(utias_excerpt, robots=(1,), min_count=2).splitlines()) == 2  # the header only
 
 
 def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):

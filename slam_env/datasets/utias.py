@@ -77,10 +77,12 @@ def load_utias(
     noise : NoiseConfig
         The filters' noise (the log's ``config.noise``); see :data:`UTIAS_NOISE`.
     max_range : float
-        Measurements beyond this range [m] are dropped and the sensor's reach is set to it (the
-        default, 9 m, keeps all of Dataset 6). The camera's range error grows with the range
-        (see :data:`UTIAS_NOISE`), so a shorter reach keeps the measurements that separate
-        neighbouring landmarks.
+        Measurements beyond this range [m] are dropped, and the sensor's reach (where the existence
+        counters expect a landmark) is the shorter of it and the camera's 9 m. The default keeps
+        all of Dataset 6. A shorter reach drops the noisiest measurements but loses more than it
+        gains: FastSLAM 2.0 with ML association ended 1.18 m (4 m) and 1.44 m (3 m) off against
+        0.69 m with every measurement (``benchmarks/results/utias_max_range_*_numba.json``, with
+        the constant range noise of before).
     duration : float, optional
         Use only the first ``duration`` seconds of the log.
 
@@ -107,7 +109,7 @@ def load_utias(
     if robot not in ROBOT_SUBJECTS:
         raise ValueError(f"robot must be 1 to 5, got {robot!r}")
     if isinstance(max_range, bool) or not (isinstance(max_range, (int, float)) and max_range > 0):
-        raise ValueError(f"max_range must be a positive distance [m], got {max_range!r}")
+        raise ValueError(f"max_range must be a positive distance [m] (inf keeps all), got {max_range!r}")
     barcodes = read_table(folder / "Barcodes.dat", 2).astype(np.int64)
     landmarks = read_table(folder / "Landmark_Groundtruth.dat", 5)
     odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
@@ -158,7 +160,7 @@ def load_utias(
         # the nominal step is the odometry period: the filters scale Q by nominal / actual duration
         config=EnvConfig(
             dt=float(np.median(np.diff(odo_times))),
-            sensor=dataclasses.replace(UTIAS_SENSOR, max_range=float(max_range)),
+            sensor=dataclasses.replace(UTIAS_SENSOR, max_range=min(float(max_range), UTIAS_SENSOR.max_range)),
             noise=noise,
         ),
         name=f"utias/{folder.name}/robot{robot}",

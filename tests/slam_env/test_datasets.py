@@ -40,7 +40,10 @@ def test_utias_range_cut(utias_excerpt):
     np.testing.assert_array_equal(log.scan_ranges, [1.5])
     assert log.n_scans == 1 and log.config.sensor.max_range == 2.0
     assert log.metadata["measurements_beyond_range"] == 1 and log.metadata["max_range_m"] == 2.0
-    for bad in (0.0, -1.0, True, "far"):
+    # a reach beyond the camera's keeps every measurement and the camera's 9 m reach
+    far = load_utias(utias_excerpt, 1, max_range=float("inf"))
+    assert far.n_scans == 2 and far.config.sensor.max_range == 9.0
+    for bad in (0.0, -1.0, True, "far", float("nan")):
         with pytest.raises(ValueError, match="max_range"):
             load_utias(utias_excerpt, 1, max_range=bad)
 
