@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -217,8 +217,9 @@ class RangeBearingModel:
     predicted one, R(z) is the same for every particle and landmark a measurement is tried on.
     """
 
-    #: Index of the bearing in a measurement (an angle output for the GWI rules).
-    angle_dims: tuple[int, ...] = (BEARING,)
+    #: Index of the bearing in a measurement (an angle output for the GWI rules); a class constant,
+    #: not a field, so that ``RangeBearingModel(0.1)`` is refused instead of setting it.
+    angle_dims: ClassVar[tuple[int, ...]] = (BEARING,)
     range_noise_per_m: float = dataclasses.field(default=0.0, kw_only=True)
 
     def __post_init__(self) -> None:

@@ -1,5 +1,7 @@
 """Motion and measurement models: closed forms and analytic Jacobians against finite differences."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -113,3 +115,10 @@ def test_range_bearing_noise_grows_with_the_measured_range():
     np.testing.assert_allclose(many[:, 0, 0], [0.01, 0.01 + 0.4**2])
     np.testing.assert_allclose(many[:, 1, 1], [0.02**2, 0.02**2])
     assert base[0, 0] == 0.1**2  # base is not written to
+
+
+def test_range_bearing_growth_is_keyword_only_and_the_bearing_index_is_not_a_field():
+    with pytest.raises(TypeError, match="positional"):
+        RangeBearingModel(0.1)  # type: ignore[misc]
+    assert RangeBearingModel.angle_dims == (1,)
+    assert [f.name for f in dataclasses.fields(RangeBearingModel)] == ["range_noise_per_m"]
