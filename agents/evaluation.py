@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from agents.gwi import wrap_angle
+from agents.gwi.gaussian import psd_eigen
 from agents.metrics import absolute_trajectory_error, align_2d, matched_landmark_error, ospa
 
 __all__ = [
@@ -246,8 +247,7 @@ class RunResult:
 def _pose_nees(error: np.ndarray, cov: np.ndarray) -> float:
     """e^T P^+ e through the eigendecomposition (P may be singular: directions
     with no spread are left out, as a pseudo-inverse does)."""
-    values, vectors = np.linalg.eigh(cov)
-    keep = values > 1e-12 * max(values[-1], 1e-300)
+    values, vectors, keep = psd_eigen(cov)
     projected = vectors.T @ error
     return float(np.sum(projected[keep] ** 2 / values[keep]))
 

@@ -43,19 +43,11 @@ from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SlotTransforms
 from agents.fastslam.proposal import draw_from_proposal, joint_index
 from agents.gwi import PointRule, wrap_angle
-from agents.gwi.gaussian import gaussian_loglik_2d, kalman_update, wrapped_difference
+from agents.gwi.gaussian import gaussian_loglik_2d, kalman_update, psd_pseudo_inverse, wrapped_difference
 from agents.gwi.rules import point_transform
 from agents.models import MotionModel, RangeBearingModel, measurement_noise_at
 
 __all__ = ["AugmentedUnscentedProposal"]
-
-
-def _pseudo_inverse_psd(cov: np.ndarray) -> np.ndarray:
-    """P^+ of symmetric positive semi-definite matrices (..., n, n): directions without spread left out."""
-    values, vectors = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, -1, -2)))
-    keep = values > 1e-12 * np.maximum(values[..., -1:], 1e-300)
-    inverse = np.where(keep, 1.0 / np.where(keep, values, 1.0), 0.0)
-    return (vectors * inverse[..., None, :]) @ np.swapaxes(vectors, -1, -2)
 
 
 class AugmentedUnscentedProposal:
@@ -199,7 +191,7 @@ class AugmentedUnscentedProposal:
 
         landmark = self.transforms.transform("landmark_update", h, mu, sigma, h_jacobian, model.angle_dims)
         s_bar = landmark.cov + noise
-        pose_part = np.swapaxes(cross, -1, -2) @ _pseudo_inverse_psd(prior_cov) @ cross
+        pose_part = np.swapaxes(cross, -1, -2) @ psd_pseudo_inverse(prior_cov) @ cross
         l_t = pose_part + s_bar
         l_t = 0.5 * (l_t + np.swapaxes(l_t, -1, -2))
         return gaussian_loglik_2d(wrapped_difference(z, landmark.mean, model.angle_dims), l_t)

@@ -2,7 +2,8 @@
 
 Every 2-D innovation covariance here includes R, which is positive definite,
 so the closed-form 2 x 2 inverse and determinant never meet a singular matrix.
-General covariances go through a Cholesky factor (:func:`gaussian_loglik`).
+General covariances go through a Cholesky factor (:func:`gaussian_loglik`), and
+ones that may be singular through their eigendecomposition (:func:`psd_eigen`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ __all__ = [
     "kalman_update",
     "loglik_from_mahalanobis_2d",
     "mahalanobis_2d",
+    "psd_eigen",
+    "psd_pseudo_inverse",
     "wrapped_difference",
 ]
 
@@ -37,6 +40,22 @@ def inverse_2x2(cov: np.ndarray) -> np.ndarray:
     out = np.empty_like(cov)
     out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = d / det, -b / det, -c / det, a / det
     return out
+
+
+def psd_eigen(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eigenvalues (..., n), eigenvectors (..., n, n) of symmetric positive semi-definite matrices
+    (..., n, n), symmetrised first, and where the eigenvalues carry spread (above 1e-12 of the largest):
+    the directions a pseudo-inverse keeps, so that a singular covariance is never inverted."""
+    values, vectors = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, -1, -2)))
+    return values, vectors, values > 1e-12 * np.maximum(values[..., -1:], 1e-300)
+
+
+def psd_pseudo_inverse(cov: np.ndarray) -> np.ndarray:
+    """P^+ of symmetric positive semi-definite matrices (..., n, n): directions without spread left out
+    (:func:`psd_eigen`)."""
+    values, vectors, keep = psd_eigen(cov)
+    inverse = np.where(keep, 1.0 / np.where(keep, values, 1.0), 0.0)
+    return (vectors * inverse[..., None, :]) @ np.swapaxes(vectors, -1, -2)
 
 
 def mahalanobis_2d(innovation: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

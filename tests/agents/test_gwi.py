@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from agents.gwi import CubatureRule, Linearization, UnscentedTransform, point_transform, psd_sqrt
+from agents.gwi.gaussian import psd_eigen, psd_pseudo_inverse
 from agents.models import RangeBearingModel
 
 RULES = [Linearization(), UnscentedTransform(), CubatureRule(), UnscentedTransform(0.9, 2.0, 0.0)]
@@ -320,3 +321,15 @@ class TestSqrt:
         assert out.report.repaired == 1
         with pytest.raises(ValueError):
             UnscentedTransform().transform(lambda x: x, np.zeros(5), cov)
+
+
+def test_pseudo_inverse_leaves_out_the_directions_without_spread(rng):
+    a = rng.normal(size=(4, 3, 2))
+    singular = a @ np.swapaxes(a, -1, -2)  # rank 2 in three dimensions
+    full = singular + np.eye(3)
+    both = np.stack([singular, full])  # (2, 4, 3, 3): any leading shape
+    _, _, keep = psd_eigen(both)
+    assert keep[0].sum(axis=-1).tolist() == [2, 2, 2, 2] and keep[1].all()
+    np.testing.assert_allclose(psd_pseudo_inverse(both)[0], np.linalg.pinv(singular, hermitian=True), atol=1e-9)
+    np.testing.assert_allclose(psd_pseudo_inverse(both)[1], np.linalg.inv(full), atol=1e-12)
+    np.testing.assert_array_equal(psd_pseudo_inverse(np.zeros((3, 3))), np.zeros((3, 3)))  # no spread at all
