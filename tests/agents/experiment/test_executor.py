@@ -122,9 +122,25 @@ def _alive(pid: int) -> bool:
 
 
 def _start(tmp_path: Path, scenario: str, plugin: Path, out: Path) -> subprocess.Popen:
-    env = {**os.environ, "SLOW_STEP_S": "0.004"}  # about 4 s per run of the tiny scenario
+    # about 4 s per run of the tiny scenario; faulthandler: a SIGABRT makes the parent print every thread's stack
+    env = {**os.environ, "SLOW_STEP_S": "0.004", "PYTHONFAULTHANDLER": "1"}
     command = [sys.executable, "-m", "agents", *_args(scenario, out, "fastslam1", f"{plugin}:Slow", runs=6, jobs=2)]
     return subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _stderr_after_exit(process: subprocess.Popen, timeout: float, what: str) -> str:
+    """The parent's stderr once it has exited, read while waiting (a full pipe cannot hold it up). A parent
+    still running after ``timeout`` s fails the test with its threads' stacks (SIGABRT to faulthandler)."""
+    try:
+        return process.communicate(timeout=timeout)[1].decode(errors="replace")[-6000:]
+    except subprocess.TimeoutExpired:
+        process.send_signal(signal.SIGABRT)
+        try:
+            stderr = process.communicate(timeout=10)[1].decode(errors="replace")[-6000:]
+        except subprocess.TimeoutExpired:
+            process.kill()
+            stderr = process.communicate()[1].decode(errors="replace")[-6000:]
+        pytest.fail(f"the parent had not exited {timeout:g} s after {what}; its stderr and stacks:\n{stderr}")
 
 
 #: A shell that starts a command in the background without job control makes it ignore SIGINT, and a
@@ -147,7 +163,8 @@ def test_interruption_stops_promptly_keeps_what_finished_and_resumes(tmp_path, t
     assert workers  # runs are under way
     sent = time.monotonic()
     process.send_signal(how)
-    assert process.wait(timeout=10) == 130
+    stderr = _stderr_after_exit(process, timeout=10, what=f"{how.name}")
+    assert process.returncode == 130, stderr
     assert time.monotonic() - sent < 5
     time.sleep(0.5)
     assert not any(_alive(w) for w in workers)
