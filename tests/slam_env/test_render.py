@@ -97,13 +97,14 @@ def test_record_video_writes_an_mp4(tmp_path):
     from gymnasium.wrappers import RecordVideo
 
     env = gym.make("slam_env/LandmarkSLAM-v0", render_mode="rgb_array", max_episode_steps=40)
-    env = RecordVideo(env, str(tmp_path), episode_trigger=lambda episode: True, disable_logger=True)
+    folder = tmp_path / "videos"  # a folder RecordVideo makes: an existing one draws its overwrite warning
+    env = RecordVideo(env, str(folder), episode_trigger=lambda episode: True, disable_logger=True)
     env.reset(seed=0)
     done = False
     while not done:
         _, _, terminated, truncated, _ = env.step(np.array([3.0, 0.0]))
         done = terminated or truncated
     env.close()
-    (video,) = tmp_path.glob("*.mp4")
+    (video,) = folder.glob("*.mp4")
     assert video.stat().st_size > 1000
     assert video.read_bytes()[4:8] == b"ftyp"  # an MP4 container
