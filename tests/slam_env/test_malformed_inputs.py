@@ -45,12 +45,14 @@ def small_log():
 
 ARRAY_FIELDS = ["times", "true_poses", "odometry", "controls", "initial_pose", "scan_steps", "scan_offsets",
                 "scan_ids", "scan_ranges", "scan_bearings", "true_landmarks"]  # fmt: skip
-arrays = st.builds(
-    lambda shape, kind, fill: np.full(shape, fill).astype(kind),
-    st.lists(st.integers(0, 4), max_size=3).map(tuple),
-    st.sampled_from(["float64", "int64", "bool"]),
-    st.floats(allow_nan=True, allow_infinity=True, width=32) | st.integers(-5, 5),
-)
+shapes = st.lists(st.integers(0, 4), max_size=3).map(tuple)
+# each dtype filled with its own values (casting NaN or inf to an integer array only draws numpy's warning)
+arrays = st.one_of(
+    st.builds(lambda shape, fill: np.full(shape, fill, dtype=np.float64), shapes,
+              st.floats(allow_nan=True, allow_infinity=True, width=32) | st.integers(-5, 5)),
+    st.builds(lambda shape, fill: np.full(shape, fill, dtype=np.int64), shapes, st.integers(-(10**6), 10**6)),
+    st.builds(lambda shape, fill: np.full(shape, fill, dtype=bool), shapes, st.booleans()),
+)  # fmt: skip
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
