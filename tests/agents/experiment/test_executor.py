@@ -163,7 +163,7 @@ def test_interruption_stops_promptly_keeps_what_finished_and_resumes(tmp_path, t
     assert workers  # runs are under way
     sent = time.monotonic()
     process.send_signal(how)
-    stderr = _stderr_after_exit(process, timeout=10, what=f"{how.name}")
+    stderr = _stderr_after_exit(process, timeout=10, what=how.name)
     assert process.returncode == 130, stderr
     assert time.monotonic() - sent < 5
     time.sleep(0.5)
