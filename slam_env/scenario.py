@@ -86,9 +86,11 @@ class Scenario:
         return int(self.landmarks.shape[0])
 
     def route_length(self, loops: int = 1) -> float:
-        """Length of the polyline start -> waypoints, repeated ``loops`` times [m]."""
+        """Length of the polyline start -> waypoints, repeated ``loops`` times [m]; inf when the coordinates
+        are too large for their differences (the env refuses such a route by name)."""
         pts = np.vstack([self.start_pose[:2], np.tile(self.waypoints, (loops, 1))])
-        return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the inf that is returned
+            return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
     def to_dict(self) -> dict:
         """JSON-serialisable form (the keys of a scenario file)."""

@@ -17,6 +17,15 @@ def test_paper41_is_built_in():
     assert sc.route_length() == pytest.approx(400.0, abs=5.0)
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_a_route_too_long_for_floats_has_infinite_length_without_a_warning():
+    sc = Scenario.from_dict({"name": "x", "start_pose": [0, 0, 0], "waypoints": [[1e308, 0], [-1e308, 0]],
+                             "landmarks": [[0, 1]]})  # fmt: skip
+    assert sc.route_length() == np.inf
+    with pytest.raises(ValueError, match="waypoints"):
+        slam_env.LandmarkSLAMEnv(scenario=sc)
+
+
 def test_walls_scenario_has_walls():
     sc = load_scenario("walls")
     assert "walls" in BUILTIN_SCENARIOS
