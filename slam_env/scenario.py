@@ -89,7 +89,7 @@ class Scenario:
         """Length of the polyline start -> waypoints, repeated ``loops`` times [m]; inf when the coordinates
         are too large for their differences (the env refuses such a route by name)."""
         pts = np.vstack([self.start_pose[:2], np.tile(self.waypoints, (loops, 1))])
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the inf that is returned
+        with np.errstate(over="ignore"):  # an overflow is the inf that is returned (finite inputs: never NaN)
             return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
     def to_dict(self) -> dict:
