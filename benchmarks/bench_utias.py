@@ -13,6 +13,9 @@ diagnostic of mapping alone: after every prediction each particle's pose is set 
 capture's (interpolated over its gaps), so the map's errors are the association's and the landmark
 management's; with ``fastslam1`` the pose stays there, FastSLAM 2.0's proposal moves it off again.
 
+Each row's ``map_ospa_m`` scores the map estimate; ``map_ospa_every_landmark_m`` scores every landmark
+of the most probable particle, with what ``report_after`` and ``report_detection_share`` leave out.
+
 The script also prints each robot's detection probability: the share of the scans in which a
 landmark that the true pose puts in the camera's view (the existence counters' 95% margin) is
 detected; and the share of the measurements whose nearest landmark, with the true pose and map and
@@ -35,6 +38,7 @@ from agents.experiment.options import parse_option
 from agents.experiment.plugins import resolve_agent
 from agents.fastslam.existence import ExistenceCounters
 from agents.gwi.gaussian import mahalanobis_2d, wrapped_difference
+from agents.metrics import ospa
 from agents.models import RangeBearingModel
 from agents.replay import replay
 from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, load_utias
@@ -131,6 +135,24 @@ def pin_to_truth(agent: Any, log: Any) -> None:
     agent.observe, pose_step.predict = observe_step, predict_to_truth
 
 
+def every_landmark_ospa(agent: Any, log: Any, result: Any) -> float | None:
+    """The map OSPA (cutoff 5 m, after the run's alignment) with every landmark the most probable particle
+    holds: what ``report_after`` and ``report_detection_share`` leave out of the map estimate counted in
+    (None for an estimator without ML or JCBB association's map)."""
+    association = getattr(agent, "association", None)
+    if not hasattr(association, "report_detection_share") or not result.alignment:
+        return None
+    kept = association.report_after, association.report_detection_share
+    association.report_after, association.report_detection_share = 0, 0.0
+    try:
+        means = agent.estimate().landmark_means
+    finally:
+        association.report_after, association.report_detection_share = kept
+    angle = result.alignment["rotation_rad"]
+    rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    return ospa(means @ rotation.T + np.asarray(result.alignment["shift_m"]), log.true_landmarks)
+
+
 def one_robot(
     task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float],
 ) -> list[dict]:
@@ -164,6 +186,7 @@ def one_robot(
                         "ate_m": m.get("ate_m"),
                         "landmark_rmse_m": m["aligned_landmark_rmse_m"],  # both after the path's rigid alignment
                         "map_ospa_m": m["aligned_map_ospa_m"],
+                        "map_ospa_every_landmark_m": every_landmark_ospa(agent, log, result),
                         "diverged": bool(result.diagnostics.get("diverged", False)),
                         "gate_failure_share_max": result.diagnostics.get("gate_failure_share_max"),
                         "nis_window_max": result.diagnostics.get("nis_window_max"),

@@ -62,6 +62,8 @@ class ExistenceCounters:
         where it stands. A match restarts the landmark's revisit drift
         (``last_seen`` <- ``scan``) unless it needed that drift to pass the
         gate (``drifting``): the pose has not caught up with the landmark yet.
+        The particles' tallies of matched and missed scans count every scan,
+        established landmarks' included.
         """
         cols = np.flatnonzero(ps.exists.any(axis=0))
         if not cols.size:
@@ -73,6 +75,8 @@ class ExistenceCounters:
         ps.last_seen[:, cols] = np.where(hit & ~drifting[:, cols], scan, ps.last_seen[:, cols])
         unseen = exists & ~matched[:, cols] & ~ambiguous[:, cols]
         miss = in_view & unseen
+        ps.matched_scans[:, cols] += hit
+        ps.missed_scans[:, cols] += miss
         before = ps.existence[:, cols]
         tentative_unconfirmed = unseen & (before == 1)
         counter = before + hit - self.miss_penalty * miss

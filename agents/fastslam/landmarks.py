@@ -134,7 +134,8 @@ def initialise_landmarks(
     """Eq. 13: the landmark Gaussian of slot ``slots`` from N(z, R) through h^-1 at each pose of ``rows``.
 
     The ``landmark_init`` rule over N(z, R), n = 2. The new landmark's existence
-    counter starts at 0: the scan's own match makes it 1.
+    counter and its tallies of matched and missed scans start at 0: the scan's own match makes the
+    counter and the matches 1.
     """
     poses = ps.poses[rows]
     out = None if compiled is None else compiled.landmark_init(poses, z, measurement_noise_cov)
@@ -153,3 +154,5 @@ def initialise_landmarks(
     ps.landmark_means[rows, slots], ps.landmark_covs[rows, slots] = out
     ps.exists[rows, slots] = True
     ps.existence[rows, slots] = 0
+    ps.matched_scans[rows, slots] = 0
+    ps.missed_scans[rows, slots] = 0

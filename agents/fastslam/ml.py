@@ -100,6 +100,9 @@ class MaximumLikelihoodAssociation:
     guard : DivergenceGuard, optional
     report_after : int
         The map estimate's threshold on the existence counters.
+    report_detection_share : float
+        The map estimate leaves out a landmark matched in fewer than this share
+        of the scans that matched it or missed it in view (0: none is left out).
     sample : bool
         Draw each particle's association instead of taking the most likely one.
     inflate_pose : bool
@@ -127,7 +130,8 @@ class MaximumLikelihoodAssociation:
         noise = np.asarray(settings.measurement_noise_cov, dtype=np.float64)
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction, settings.divergence_nis)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
-                   settings.report_after, settings.sample_association, settings.revisit_inflation)  # fmt: skip
+                   settings.report_after, settings.sample_association, settings.revisit_inflation,
+                   settings.report_detection_share)  # fmt: skip
         made.compiled = compiled
         return made
 
@@ -143,12 +147,14 @@ class MaximumLikelihoodAssociation:
         report_after: int = 0,
         sample: bool = False,
         inflate_pose: bool = False,
+        report_detection_share: float = 0.0,
     ) -> None:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
         self.existence, self.drift = existence, drift
         self.guard = guard or DivergenceGuard()
         self.report_after = int(report_after)
+        self.report_detection_share = float(report_detection_share)
         self.sample = bool(sample)
         self.inflate_pose = bool(inflate_pose) and drift is not None and self.inflates_pose
         self.rng: np.random.Generator | None = None
@@ -188,15 +194,19 @@ class MaximumLikelihoodAssociation:
 
     def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The most probable particle's map, each landmark averaged over the particles that agree with it
-        (those whose existence counter has reached ``report_after``). Particles whose weights tie with the
-        largest to a relative 1e-9 (resampled copies, which the backends' rounding alone can separate) go to
-        the lowest index."""
+        (those whose existence counter has reached ``report_after`` and that were matched in at least
+        ``report_detection_share`` of the scans that matched them or missed them in view). Particles whose weights tie
+        with the largest to a relative 1e-9 (resampled copies, which the backends' rounding alone can
+        separate) go to the lowest index."""
         best = int(np.flatnonzero(weights >= weights.max() * (1.0 - 1e-9))[0])
         slots, means, covs = ps.map_around(best, weights, self.gate_accept)
+        keep = np.ones(len(slots), dtype=bool)
         if self.report_after > 0:
-            keep = ps.existence[best, slots] >= self.report_after
-            slots, means, covs = slots[keep], means[keep], covs[keep]
-        return slots, means, covs
+            keep &= ps.existence[best, slots] >= self.report_after
+        if self.report_detection_share > 0:
+            matched, missed = ps.matched_scans[best, slots], ps.missed_scans[best, slots]
+            keep &= matched >= self.report_detection_share * (matched + missed)
+        return slots[keep], means[keep], covs[keep]
 
     def map_means(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The slots and means of :meth:`map_estimate`."""

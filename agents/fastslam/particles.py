@@ -35,6 +35,9 @@ class ParticleSet:
         Existence counter of each landmark (matches minus ``miss_penalty`` per expected-but-missed scan).
     last_seen : ndarray of int32, shape (N, M)
         The scan (counted from 1) in which each landmark was last matched.
+    matched_scans, missed_scans : ndarray of int32, shape (N, M)
+        The scans in which each landmark was matched, and those that expected it in view but missed it
+        (the existence counters' tallies, which keep counting after ``keep_after`` freezes the counter).
     """
 
     poses: np.ndarray
@@ -45,6 +48,8 @@ class ParticleSet:
     exists: np.ndarray
     existence: np.ndarray
     last_seen: np.ndarray
+    matched_scans: np.ndarray
+    missed_scans: np.ndarray
 
     @classmethod
     def start(cls, n: int, pose: np.ndarray, capacity: int) -> ParticleSet:
@@ -58,6 +63,8 @@ class ParticleSet:
             exists=np.zeros((n, capacity), dtype=bool),
             existence=np.zeros((n, capacity)),
             last_seen=np.zeros((n, capacity), dtype=np.int32),
+            matched_scans=np.zeros((n, capacity), dtype=np.int32),
+            missed_scans=np.zeros((n, capacity), dtype=np.int32),
         )
 
     @property
@@ -81,6 +88,8 @@ class ParticleSet:
         self.exists = np.concatenate([self.exists, np.zeros((self.n, grow), dtype=bool)], axis=1)
         self.existence = np.concatenate([self.existence, np.zeros((self.n, grow))], axis=1)
         self.last_seen = np.concatenate([self.last_seen, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
+        self.matched_scans = np.concatenate([self.matched_scans, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
+        self.missed_scans = np.concatenate([self.missed_scans, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
 
     def free_slots(self, rows: np.ndarray) -> np.ndarray:
         """The first free landmark slot of each particle in ``rows`` (growing the arrays if one has none)."""
@@ -106,6 +115,8 @@ class ParticleSet:
         self.exists = self.exists[indices]
         self.existence = self.existence[indices]
         self.last_seen = self.last_seen[indices]
+        self.matched_scans = self.matched_scans[indices]
+        self.missed_scans = self.missed_scans[indices]
         self.log_weights = np.zeros(len(indices))
 
     def pose_mean(self, weights: np.ndarray | None = None) -> np.ndarray:

@@ -41,7 +41,9 @@ Matrix = tuple[tuple[float, ...], ...]
 #: ``benchmarks/results/utias_revisit_inflation_numba.json``).
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
-    "utias": {"ml": {"sample_association": True, "keep_after": 20, "revisit_inflation": False}},
+    "utias": {
+        "ml": {"sample_association": True, "keep_after": 20, "revisit_inflation": False, "report_detection_share": 0.25}
+    },
 }
 
 
@@ -138,6 +140,12 @@ class FastSLAMSettings:
     report_after : int
         ML association: the map estimate reports a landmark once its existence
         counter has reached this value (0: every landmark the particle holds).
+    report_detection_share : float
+        ML association: the map estimate leaves out a landmark matched in fewer
+        than this share of the scans that matched it or missed it in view (0:
+        none is left out). It changes what is reported, not the filter. A real
+        landmark is matched in about the sensor's detection probability of
+        those scans, so the share belongs below it.
     divergence_window : int
         ML association: the run is flagged as diverged when, over this many
         consecutive scans, more than ``divergence_fraction`` of the
@@ -193,6 +201,7 @@ class FastSLAMSettings:
     miss_penalty: float = 1.0
     sample_association: bool = False
     report_after: int = 0
+    report_detection_share: float = 0.0
     divergence_window: int = 50
     divergence_fraction: float = 0.45
     divergence_nis: float = 200.0
@@ -242,6 +251,7 @@ class FastSLAMSettings:
             "field_of_view",
             "keep_after",
             "miss_penalty",
+            "report_detection_share",
             "divergence_fraction",
             "divergence_nis",
         ):
@@ -268,6 +278,10 @@ class FastSLAMSettings:
             raise ValueError(f"keep_after must be >= 1 (or inf), got {self.keep_after!r}")
         if not (math.isfinite(self.miss_penalty) and self.miss_penalty >= 0):
             raise ValueError(f"miss_penalty must be a finite number >= 0, got {self.miss_penalty!r}")
+        if not 0.0 <= self.report_detection_share <= 1.0:  # also rejects NaN
+            raise ValueError(
+                f"report_detection_share must be in [0, 1] (a share of scans), got {self.report_detection_share!r}"
+            )
         if self.sample_association and self.association == "jcbb":  # known ids ignore it, as they do the gates
             raise ValueError(
                 "sample_association=True draws ML association's hypotheses and needs association='ml' or 'known' "

@@ -340,6 +340,33 @@ def test_established_landmarks_are_kept_when_unseen():
         assert bool(ps.exists[:, 0].all()) == survives
 
 
+def test_the_scan_tallies_keep_counting_after_the_counter_is_frozen():
+    est = make_ml(n=4, keep_after=3)
+    ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    ps.existence[:, 0] = 3  # established: misses no longer lower the counter
+    for scan in range(6):  # matched in scans 0 and 3, missed in view in the other four
+        bearing = 0.0 if scan % 3 == 0 else 2.5  # 2.5 rad: only something far away
+        est.update(np.array([-1]), np.array([10.0]), np.array([bearing]))
+    assert np.all(ps.matched_scans[:, 0] == 2) and np.all(ps.missed_scans[:, 0] == 4)
+    assert np.all(ps.existence[:, 0] == 5)  # 3 + two matches, the misses not charged
+    # each far measurement started a landmark of its own, which counts its first scan as matched
+    assert np.all(ps.matched_scans[ps.exists & (ps.existence == 1)] == 1)
+    ps.take(np.array([1, 1, 0, 0]))  # resampling copies the tallies with the landmarks
+    assert ps.matched_scans.shape == ps.exists.shape and np.all(ps.missed_scans[:, 0] == 4)
+    ps.ensure_capacity(ps.capacity)  # and growing the map widens them
+    assert ps.missed_scans.shape == ps.exists.shape and np.all(ps.missed_scans[:, -1] == 0)
+
+
+def test_report_detection_share_leaves_rarely_matched_landmarks_out_of_the_map():
+    est = make_ml(n=4, report_detection_share=0.25)
+    ps = _planted(est, [[10.0, 0.0], [0.0, 10.0]], [np.eye(2) * 0.01] * 2, [20, 20])
+    ps.matched_scans[:, :2] = [[30, 24]]
+    ps.missed_scans[:, :2] = [[90, 76]]  # matched in 25% and in 24% of their scans
+    slots = est.association.map_estimate(ps, ps.weights())[0]
+    assert slots.tolist() == [0]
+    assert len(make_ml(n=4).association.map_estimate(ps, ps.weights())[0]) == 2  # share 0: all
+
+
 def test_a_lower_miss_penalty_keeps_a_landmark_the_sensor_often_misses():
     # seen in one scan of three (a detection probability of 1/3, about MRCLAM's): with the full
     # penalty the counter falls by 1 every three scans and the landmark goes; with 0.3 it grows

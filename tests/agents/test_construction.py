@@ -58,6 +58,8 @@ def test_dataset_recommendations_depend_on_the_association(logs):
         chosen = settings_for(utias, association=association)
         assert not chosen.sample_association and chosen.keep_after == FastSLAMSettings.keep_after
     assert settings_for(utias, association="ml").keep_after == 20
+    assert settings_for(utias, association="ml").report_detection_share == 0.25
+    assert settings_for(utias, association="jcbb").report_detection_share == 0.0
     assert settings_for(utias, association="ml", keep_after=math.inf).keep_after == math.inf  # the caller wins
     with pytest.raises(ValueError, match="sample_association"):
         settings_for(utias, association="jcbb", sample_association=True)
