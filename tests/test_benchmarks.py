@@ -67,3 +67,19 @@ def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):
     # the known run keeps the true ids, the estimated one runs JCBB; the other options reach both
     assert made == [("known", "numpy"), ("jcbb", "numpy")]
     assert out["association"] == "jcbb" and np.isfinite(out["ml"]["final_position_error_m"])
+
+
+def test_every_landmark_ospa_counts_what_the_report_thresholds_leave_out(utias_excerpt):
+    from bench_utias import every_landmark_ospa
+
+    log = load_utias(utias_excerpt, 1)
+    agent = agents.for_log("fastslam2", log, n_particles=5, seed=1, association="ml", report_detection_share=0.5)
+    result = agents.replay(agent, log)
+    assert agent.estimate().landmark_means.shape[0] >= 1  # matched in every scan that expected it: reported
+    assert every_landmark_ospa(agent, log, result) == pytest.approx(result.aligned_map_ospa_m)
+    agent.particles.missed_scans[:] = 10  # now matched in 1 of 11 scans: the map estimate leaves all out
+    assert agent.estimate().landmark_means.shape[0] == 0
+    assert every_landmark_ospa(agent, log, result) == pytest.approx(result.aligned_map_ospa_m)
+    assert agent.association.report_detection_share == 0.5  # the thresholds are put back
+    known = agents.for_log("fastslam2", log, n_particles=5, seed=1, association="known")
+    assert every_landmark_ospa(known, log, agents.replay(known, log)) is None
