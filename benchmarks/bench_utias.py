@@ -4,7 +4,7 @@ estimators (100 particles unless ``--particles``), with known and with estimated
 Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]
 [--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]
 [--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--particles 100] [--max-range 9] [--true-path]
-[--range-residuals]``; writes
+[--merge-clusters 0.3] [--range-residuals]``; writes
 benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
 ``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``);
 ``--option`` sets estimator settings (as ``slam-run --option``); ``--seeds`` are the estimators' seeds
@@ -12,6 +12,10 @@ benchmarks/results/local/<name>.json and prints a Markdown table (the README's i
 diagnostic of mapping alone: after every prediction each particle's pose is set to the motion
 capture's (interpolated over its gaps), so the map's errors are the association's and the landmark
 management's; with ``fastslam1`` the pose stays there, FastSLAM 2.0's proposal moves it off again.
+``--merge-clusters D`` is a diagnostic of the path alone: the barcodes of landmarks within D m of
+each other (chained) are replaced by one id, so known association sees each cluster as one landmark
+and maps it where its members' measurements average out: what merging the clusters, consistently,
+costs the path.
 
 Each row's ``map_ospa_m`` scores the map estimate; ``map_ospa_every_landmark_m`` scores every landmark
 of the most probable particle, with what ``report_after`` and ``report_detection_share`` leave out.
@@ -113,6 +117,18 @@ def range_residuals(path: Path, robots: tuple[int, ...] = (1, 2, 3, 4, 5), min_c
     return "\n".join(lines)
 
 
+def merge_cluster_ids(log: Any, distance_m: float) -> Any:
+    """``log`` with each landmark's id replaced by the smallest id of its cluster: the landmarks joined by
+    chains of neighbours nearer than ``distance_m`` (``--merge-clusters``)."""
+    landmarks = log.true_landmarks
+    near = np.linalg.norm(landmarks[:, None] - landmarks[None], axis=-1) < distance_m
+    cluster = np.arange(len(landmarks))
+    for _ in range(len(landmarks)):  # propagate the smallest id along the chains
+        cluster = np.where(near, cluster[None, :], len(landmarks)).min(axis=1)
+    ids = np.where(log.scan_ids >= 0, cluster[np.maximum(log.scan_ids, 0)], log.scan_ids)
+    return dataclasses.replace(log, scan_ids=ids)
+
+
 def pin_to_truth(agent: Any, log: Any) -> None:
     """Diagnostic (``--true-path``): after each prediction, every particle's pose is the true one."""
     truth = log.true_poses.copy()
@@ -154,10 +170,12 @@ def every_landmark_ospa(agent: Any, log: Any, result: Any) -> float | None:
 
 
 def one_robot(
-    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float],
+    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float, float],
 ) -> list[dict]:
-    path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range = task
+    path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range, merge = task
     log = load_utias(path, robot, noise=dataclasses.replace(UTIAS_NOISE, **noise), max_range=max_range)
+    if merge > 0:
+        log = merge_cluster_ids(log, merge)
     if true_path:
         log = dataclasses.replace(log, initial_pose=log.true_poses[np.isfinite(log.true_poses).all(axis=1)][0])
     rows = []
@@ -194,6 +212,7 @@ def one_robot(
                         "wall_time_s": m["wall_time_s"],
                         "log_duration_s": float(log.times[-1]),
                         "max_range_m": float(max_range),
+                        "merge_clusters_m": float(merge),
                     }
                 )
     return rows
@@ -202,9 +221,10 @@ def one_robot(
 def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, name: str = "utias",
          associations: tuple[str, ...] = ASSOCIATIONS, estimators: tuple[str, ...] = ESTIMATORS,
          noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False,
-         particles: int = 100, max_range: float = UTIAS_SENSOR.max_range) -> list[dict]:  # fmt: skip
+         particles: int = 100, max_range: float = UTIAS_SENSOR.max_range,
+         merge_clusters: float = 0.0) -> list[dict]:  # fmt: skip
     common = (dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path, particles)
-    tasks = [(str(path), k, *common, max_range) for k in range(1, 6)]
+    tasks = [(str(path), k, *common, max_range, merge_clusters) for k in range(1, 6)]
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, tasks) for r in part]
     save_result(name, rows, indent=1)
@@ -266,6 +286,8 @@ if __name__ == "__main__":
     parser.add_argument("--seeds", nargs="+", type=int, default=[1], help="the estimators' seeds (default 1)")
     parser.add_argument("--particles", type=int, default=100, help="particles per filter (100)")
     parser.add_argument("--true-path", action="store_true", help="diagnostic: pin every particle to the true pose")
+    parser.add_argument("--merge-clusters", type=float, default=0.0, metavar="D",
+                        help="diagnostic: one id per cluster of landmarks within D m (known association)")  # fmt: skip
     parser.add_argument("--range-residuals", action="store_true",
                         help="print the measurements' residuals per range bin (with the truth) and stop")  # fmt: skip
     parser.add_argument("--max-range", type=float, default=UTIAS_SENSOR.max_range,
@@ -282,5 +304,5 @@ if __name__ == "__main__":
     if unknown:
         parser.error(f"--log-noise: unknown name(s) {sorted(unknown)}")
     rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
-                tuple(args.seeds), args.true_path, args.particles, args.max_range)  # fmt: skip
+                tuple(args.seeds), args.true_path, args.particles, args.max_range, args.merge_clusters)  # fmt: skip
     print(table(rows))

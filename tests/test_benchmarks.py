@@ -32,6 +32,24 @@ def test_nearest_landmark_error_counts_measurements_nearer_another_landmark(utia
     assert nearest_landmark_error(relabelled) == (0.5, 2)
 
 
+@dataclasses.dataclass
+class _Ids:
+    """The two fields of an EpisodeLog that merge_cluster_ids reads, with any number of measurements."""
+
+    true_landmarks: np.ndarray
+    scan_ids: np.ndarray
+
+
+def test_merge_cluster_ids_gives_each_chain_of_near_landmarks_its_smallest_id():
+    from bench_utias import merge_cluster_ids
+
+    # six landmarks: a chain 0-2-4 (0.2 m steps, 0.4 m end to end), a pair 1-3 and one alone; -1 is unknown
+    landmarks = np.array([[0.0, 0.0], [5.0, 0.0], [0.2, 0.0], [5.25, 0.0], [0.4, 0.0], [9.0, 9.0]])
+    ids = np.array([4, 3, -1, 2, 1, 0, 5])
+    assert merge_cluster_ids(_Ids(landmarks, ids), 0.3).scan_ids.tolist() == [0, 1, -1, 0, 1, 0, 5]
+    assert merge_cluster_ids(_Ids(landmarks, ids), 0.1).scan_ids.tolist() == ids.tolist()  # none that near
+
+
 def test_range_residuals_bin_each_measurement_by_its_true_range(utias_excerpt):
     """The excerpt's two measurements fall in the bins of their true ranges (one each); each bin's median range
     residual is that measurement's own, and bins below min_count are left out."""

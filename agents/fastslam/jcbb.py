@@ -187,6 +187,7 @@ class JointCompatibilityAssociation(MaximumLikelihoodAssociation):
         """Open a scan: the joint pairing of every particle is planned here, before any update."""
         if len(z):
             self.scan += 1
+        z = self.scan_order(z)
         return _JointScan(self, ps, z, predicted_covs, self._plan(ps, z) if len(z) else None)
 
     def _plan(self, ps: ParticleSet, z: np.ndarray) -> JointScanPlan | None:

@@ -107,6 +107,8 @@ class MaximumLikelihoodAssociation:
         Draw each particle's association instead of taking the most likely one.
     inflate_pose : bool
         Add the chosen landmark's revisit drift to the pose covariance before the update.
+    nearest_first : bool
+        Take each scan's measurements in order of increasing range (:meth:`scan_order`).
     """
 
     name = "ml"
@@ -131,7 +133,7 @@ class MaximumLikelihoodAssociation:
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction, settings.divergence_nis)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
                    settings.report_after, settings.sample_association, settings.revisit_inflation,
-                   settings.report_detection_share)  # fmt: skip
+                   settings.report_detection_share, settings.nearest_first)  # fmt: skip
         made.compiled = compiled
         return made
 
@@ -148,6 +150,7 @@ class MaximumLikelihoodAssociation:
         sample: bool = False,
         inflate_pose: bool = False,
         report_detection_share: float = 0.0,
+        nearest_first: bool = False,
     ) -> None:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
@@ -155,7 +158,7 @@ class MaximumLikelihoodAssociation:
         self.guard = guard or DivergenceGuard()
         self.report_after = int(report_after)
         self.report_detection_share = float(report_detection_share)
-        self.sample = bool(sample)
+        self.sample, self.nearest_first = bool(sample), bool(nearest_first)
         self.inflate_pose = bool(inflate_pose) and drift is not None and self.inflates_pose
         self.rng: np.random.Generator | None = None
         self._new_constant = self._new_log_likelihood(measurement_noise_cov)  # with a constant R
@@ -190,7 +193,12 @@ class MaximumLikelihoodAssociation:
         """Open a scan (counted from 1; an empty one is not counted)."""
         if len(z):  # scans are counted from 1; an empty one changes nothing
             self.scan += 1
-        return _MLScan(self, ps, z, predicted_covs)
+        return _MLScan(self, ps, self.scan_order(z), predicted_covs)
+
+    def scan_order(self, z: np.ndarray) -> np.ndarray:
+        """A scan's measurements ``z`` (K, 2) in the order they are associated: nearest first with
+        ``nearest_first`` (ties as they came), else as they came."""
+        return z[np.argsort(z[:, 0], kind="stable")] if self.nearest_first else z
 
     def map_estimate(self, ps: ParticleSet, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The most probable particle's map, each landmark averaged over the particles that agree with it

@@ -41,11 +41,19 @@ Matrix = tuple[tuple[float, ...], ...]
 #: ``benchmarks/results/utias_revisit_inflation_numba.json``). The map estimate leaves out landmarks
 #: matched in fewer than 25% of the scans that matched or missed them in view
 #: (``report_detection_share``): over seeds 1-10 it lowered the mean map OSPA by 0.11-0.12 m
-#: (1.16-1.20 m to 1.04-1.08 m; ``utias_range_noise_ml_seeds_1_10_numba.json``).
+#: (1.16-1.20 m to 1.04-1.08 m; ``utias_range_noise_ml_seeds_1_10_numba.json``). ``nearest_first``
+#: is not recommended: in paired runs on one machine it moved the mean ATE by -0.055 m (hybrid, seeds
+#: 1-5, SE 0.059) and by +0.055 m (UFastSLAM, seeds 11-20, SE 0.057;
+#: ``utias_ufastslam_seeds_11_20_*_numba.json``).
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
     "utias": {
-        "ml": {"sample_association": True, "keep_after": 20, "revisit_inflation": False, "report_detection_share": 0.25}
+        "ml": {
+            "sample_association": True,
+            "keep_after": 20,
+            "revisit_inflation": False,
+            "report_detection_share": 0.25,
+        }
     },
 }
 
@@ -140,6 +148,15 @@ class FastSLAMSettings:
         of the likelihoods (data association sampling), instead of taking the
         most likely (:class:`agents.fastslam.ml.MaximumLikelihoodAssociation`).
         :data:`DATASET_SETTINGS` turns it on for UTIAS MRCLAM logs under ML association.
+    nearest_first : bool
+        ML and JCBB association: take each scan's measurements in order of
+        increasing range instead of the order they came in. A scan's
+        measurements update the pose one after another and each landmark
+        takes one measurement per scan, so the order decides which
+        measurement claims a landmark and which pose the later ones are
+        associated from; a near measurement's noise is the smallest where
+        the noise grows with the range. On UTIAS MRCLAM it made no
+        difference beyond the seeds' spread (the note on :data:`DATASET_SETTINGS`).
     report_after : int
         ML association: the map estimate reports a landmark once its existence
         counter has reached this value (0: every landmark the particle holds).
@@ -203,6 +220,7 @@ class FastSLAMSettings:
     keep_after: float = math.inf
     miss_penalty: float = 1.0
     sample_association: bool = False
+    nearest_first: bool = False
     report_after: int = 0
     report_detection_share: float = 0.0
     divergence_window: int = 50
@@ -259,7 +277,14 @@ class FastSLAMSettings:
             "divergence_nis",
         ):
             put(name, _number(getattr(self, name), name))
-        for name in ("exact_weight", "revisit_drift", "revisit_inflation", "sample_association", "record_nis"):
+        for name in (
+            "exact_weight",
+            "revisit_drift",
+            "revisit_inflation",
+            "sample_association",
+            "nearest_first",
+            "record_nis",
+        ):
             put(name, _boolean(getattr(self, name), name))
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive duration [s], got {self.dt!r}")

@@ -367,6 +367,38 @@ def test_report_detection_share_leaves_rarely_matched_landmarks_out_of_the_map()
     assert len(make_ml(n=4).association.map_estimate(ps, ps.weights())[0]) == 2  # share 0: all
 
 
+def _one_landmark_two_measurements(ranges, **kw):
+    """One established landmark 10 m ahead, a scan of two measurements straight ahead at ``ranges`` [m]; both
+    pass the gate, and each landmark takes one measurement per scan: the x of the landmark and of the one that
+    the other measurement starts."""
+    est = make_ml(n=6, **kw)
+    ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    est.update(np.array([-1, -1]), np.array(ranges), np.zeros(2))
+    assert np.all(ps.exists.sum(axis=1) == 2)
+    return ps.landmark_means[:, :2, 0]
+
+
+def test_nearest_first_lets_the_nearer_measurement_claim_the_landmark():
+    near, far = 10.05, 10.4
+    as_logged = _one_landmark_two_measurements([far, near])
+    assert np.all(as_logged[:, 0] > 10.15) and np.allclose(as_logged[:, 1], near, atol=0.05)  # the far one claimed it
+    nearest = _one_landmark_two_measurements([far, near], nearest_first=True)
+    assert np.all(nearest[:, 0] < 10.1) and np.allclose(nearest[:, 1], far, atol=0.05)
+    # with the option the order the scan came in no longer matters, to the last bit
+    np.testing.assert_array_equal(nearest, _one_landmark_two_measurements([near, far], nearest_first=True))
+    np.testing.assert_array_equal(nearest, _one_landmark_two_measurements([near, far]))
+
+
+@pytest.mark.parametrize("association", ["ml", "jcbb"])
+def test_scan_order_sorts_a_scan_by_range_only_when_asked(association):
+    z = np.array([[3.0, 0.1], [1.0, -0.2], [3.0, -0.3], [2.0, 0.0]])
+    for nearest_first, expected in ((False, z), (True, z[[1, 3, 0, 2]])):  # ties keep their order
+        est = make_ml(n=3, association=association, nearest_first=nearest_first)
+        est.reset(np.zeros(3))
+        scan = est.association.begin_scan(est.particles, np.full(4, -1), z, est.particles.pose_covs.copy())
+        np.testing.assert_array_equal(scan.z, expected)
+
+
 def test_a_lower_miss_penalty_keeps_a_landmark_the_sensor_often_misses():
     # seen in one scan of three (a detection probability of 1/3, about MRCLAM's): with the full
     # penalty the counter falls by 1 every three scans and the landmark goes; with 0.3 it grows
