@@ -44,7 +44,7 @@ Matrix = tuple[tuple[float, ...], ...]
 #: (1.16-1.20 m to 1.04-1.08 m; ``utias_range_noise_ml_seeds_1_10_numba.json``). ``nearest_first``
 #: is not recommended: in paired runs on one machine it moved the mean ATE by -0.055 m (hybrid, seeds
 #: 1-5, SE 0.059) and by +0.055 m (UFastSLAM, seeds 11-20, SE 0.057;
-#: ``utias_ufastslam_seeds_11_20_*_numba.json``).
+#: ``utias_ufastslam_seeds_11_20_nearest_first_numba.json`` against ``..._as_logged_numba.json``).
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
     "utias": {
