@@ -4,7 +4,7 @@ estimators (100 particles unless ``--particles``), with known and with estimated
 Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]
 [--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]
 [--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--particles 100] [--max-range 9] [--true-path]
-[--merge-clusters 0.3] [--range-residuals]``; writes
+[--merge-clusters 0.3] [--odometry-scale held-out|V W] [--range-residuals]``; writes
 benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
 ``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``);
 ``--option`` sets estimator settings (as ``slam-run --option``); ``--seeds`` are the estimators' seeds
@@ -16,6 +16,10 @@ management's; with ``fastslam1`` the pose stays there, FastSLAM 2.0's proposal m
 each other (chained) are replaced by one id, so known association sees each cluster as one landmark
 and maps it where its members' measurements average out: what merging the clusters, consistently,
 costs the path.
+``--odometry-scale V W`` multiplies the logged speed and turn rate by V and W (a wheel calibration);
+``--odometry-scale held-out`` takes each robot's factors from the motion capture of the other four
+(:func:`slam_env.datasets.odometry_scale_from_truth`), so that no robot is calibrated on its own
+ground truth.
 
 Each row's ``map_ospa_m`` scores the map estimate; ``map_ospa_every_landmark_m`` scores every landmark
 of the most probable particle, with what ``report_after`` and ``report_detection_share`` leave out.
@@ -45,7 +49,7 @@ from agents.gwi.gaussian import mahalanobis_2d, wrapped_difference
 from agents.metrics import ospa
 from agents.models import RangeBearingModel
 from agents.replay import replay
-from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, load_utias
+from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, load_utias, odometry_scale_from_truth
 from slam_env.geometry import wrap_angle
 
 DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "utias_mrclam" / "MRCLAM_Dataset6"
@@ -170,10 +174,13 @@ def every_landmark_ospa(agent: Any, log: Any, result: Any) -> float | None:
 
 
 def one_robot(
-    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float, float],
+    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float, float, Any],
 ) -> list[dict]:
-    path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range, merge = task
-    log = load_utias(path, robot, noise=dataclasses.replace(UTIAS_NOISE, **noise), max_range=max_range)
+    path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range, merge, scale = task
+    if scale == "held-out":
+        scale = odometry_scale_from_truth(path, [k for k in range(1, 6) if k != robot])
+    noise_model = dataclasses.replace(UTIAS_NOISE, **noise)
+    log = load_utias(path, robot, noise=noise_model, max_range=max_range, odometry_scale=scale)
     if merge > 0:
         log = merge_cluster_ids(log, merge)
     if true_path:
@@ -213,6 +220,7 @@ def one_robot(
                         "log_duration_s": float(log.times[-1]),
                         "max_range_m": float(max_range),
                         "merge_clusters_m": float(merge),
+                        "odometry_scale": [float(x) for x in scale],
                     }
                 )
     return rows
@@ -222,9 +230,9 @@ def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, 
          associations: tuple[str, ...] = ASSOCIATIONS, estimators: tuple[str, ...] = ESTIMATORS,
          noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False,
          particles: int = 100, max_range: float = UTIAS_SENSOR.max_range,
-         merge_clusters: float = 0.0) -> list[dict]:  # fmt: skip
+         merge_clusters: float = 0.0, odometry_scale: Any = (1.0, 1.0)) -> list[dict]:  # fmt: skip
     common = (dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path, particles)
-    tasks = [(str(path), k, *common, max_range, merge_clusters) for k in range(1, 6)]
+    tasks = [(str(path), k, *common, max_range, merge_clusters, odometry_scale) for k in range(1, 6)]
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, tasks) for r in part]
     save_result(name, rows, indent=1)
@@ -290,6 +298,9 @@ if __name__ == "__main__":
                         help="diagnostic: one id per cluster of landmarks within D m (known association)")  # fmt: skip
     parser.add_argument("--range-residuals", action="store_true",
                         help="print the measurements' residuals per range bin (with the truth) and stop")  # fmt: skip
+    parser.add_argument("--odometry-scale", nargs="+", default=["1", "1"], metavar="V W",
+                        help="factors on the logged speed and turn rate, or held-out: each robot's from the "
+                        "motion capture of the other four (default 1 1)")  # fmt: skip
     parser.add_argument("--max-range", type=float, default=UTIAS_SENSOR.max_range,
                         help="drop measurements beyond this range [m] (default 9: keeps all)")  # fmt: skip
     args = parser.parse_args()
@@ -303,6 +314,13 @@ if __name__ == "__main__":
     unknown = set(noise) - {f.name for f in dataclasses.fields(UTIAS_NOISE)}
     if unknown:
         parser.error(f"--log-noise: unknown name(s) {sorted(unknown)}")
+    if args.odometry_scale == ["held-out"]:
+        odometry_scale: Any = "held-out"
+    elif len(args.odometry_scale) == 2:
+        odometry_scale = tuple(float(x) for x in args.odometry_scale)
+    else:
+        parser.error(f"--odometry-scale: two factors or held-out, got {args.odometry_scale}")
     rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
-                tuple(args.seeds), args.true_path, args.particles, args.max_range, args.merge_clusters)  # fmt: skip
+                tuple(args.seeds), args.true_path, args.particles, args.max_range, args.merge_clusters,
+                odometry_scale)  # fmt: skip
     print(table(rows))

@@ -239,6 +239,7 @@ COMPARE_CASES = [
     ("option bool", ["--option", "exact_weight=yes"], "exact_weight"),
     ("option twice", ["--option", "gate_new=30", "--option", "gate_new=31"], "more than once"),
     ("truck on sim", ["--truck", "laser_x=1"], "--truck"),
+    ("odometry scale on sim", ["--odometry-scale", "0.9", "0.9"], "--odometry-scale"),
     ("utias without path", ["--dataset", "utias"], "--path"),
     ("victoria two runs", ["--dataset", "victoria", "--path", ".", "--runs", "2"], "one log"),
     ("utias robot 6", ["--dataset", "utias", "--path", ".", "--seed", "6", "--runs", "1"], "robots 1-5"),
@@ -253,6 +254,16 @@ RUN_CASES = [
     ("missing dataset folder", ["--dataset", "utias", "--path", "/nonexistent"], "does not exist"),
     ("particles via option", ["--option", "n_particles=3"], "--particles"),
     ("log noise name", ["--dataset", "utias", "--path", ".", "--log-noise", "sigma_q=1"], "sigma_q"),
+    (
+        "odometry scale not positive",
+        ["--dataset", "utias", "--path", ".", "--odometry-scale", "0", "1"],
+        "odometry_scale",
+    ),
+    (
+        "odometry scale on victoria",
+        ["--dataset", "victoria", "--path", ".", "--odometry-scale", "1", "1"],
+        "utias dataset only",
+    ),
 ]
 
 

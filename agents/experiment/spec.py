@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -139,6 +140,9 @@ class DatasetLogs:
         which keeps all).
     truck : tuple of (name, value)
         Victoria Park: overrides of the truck geometry (``slam_env.datasets.VICTORIA_TRUCK``).
+    odometry_scale : (float, float), optional
+        UTIAS: factors on the logged speed and turn rate, a wheel calibration
+        (``slam_env.datasets.load_utias``; ``odometry_scale_from_truth`` measures them).
     noise : tuple of (name, value)
         Overrides of the dataset's noise (``sigma_v``, ``sigma_g``, ``sigma_r``, ``sigma_b``,
         ``sigma_r_per_m``).
@@ -151,6 +155,7 @@ class DatasetLogs:
     max_range: float | None = None
     truck: tuple[tuple[str, float], ...] = ()
     noise: tuple[tuple[str, float], ...] = ()
+    odometry_scale: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.dataset not in DATASETS:
@@ -165,6 +170,12 @@ class DatasetLogs:
         dataclasses.replace(base, **dict(self.noise))  # a bad noise value fails here, before any work
         if self.dataset != "victoria" and self.truck:
             raise ValueError("truck applies to the victoria dataset only")
+        if self.odometry_scale is not None:
+            if self.dataset != "utias":
+                raise ValueError("odometry_scale applies to the utias dataset only")
+            scale = self.odometry_scale
+            if len(scale) != 2 or not all(isinstance(f, (int, float)) and math.isfinite(f) and f > 0 for f in scale):
+                raise ValueError(f"odometry_scale must be two positive factors (speed, turn rate), got {scale!r}")
         valid = range(1, 6) if self.dataset == "utias" else range(1, 2)
         bad = [r for r in self.robots if r not in valid]
         if bad:
@@ -190,6 +201,8 @@ class DatasetLogs:
         noise = dc.replace(base, **dict(self.noise))
         extra: dict[str, Any] = {} if self.max_range is None else {"max_range": self.max_range}
         if self.dataset == "utias":
+            if self.odometry_scale is not None:
+                extra["odometry_scale"] = tuple(self.odometry_scale)
             return datasets.load_utias(self.path, index, noise=noise, duration=self.duration, **extra)
         return datasets.load_victoria(self.path, noise=noise, truck=dict(self.truck), duration=self.duration, **extra)
 
@@ -197,7 +210,8 @@ class DatasetLogs:
         """What these logs' runs depend on (recorded in config.json and every run file)."""
         # the options only when set: an experiment without them keeps the identity it had before they entered it
         options = {"duration": self.duration, "max_range": self.max_range, "truck": [list(t) for t in self.truck],
-                   "noise": [list(n) for n in self.noise]}  # fmt: skip
+                   "noise": [list(n) for n in self.noise],
+                   "odometry_scale": None if self.odometry_scale is None else list(self.odometry_scale)}  # fmt: skip
         return {
             "logs": "dataset",
             "dataset": self.dataset,

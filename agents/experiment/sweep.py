@@ -35,7 +35,7 @@ A dataset entry is ``"utias:PATH"`` / ``"victoria:PATH"`` (a folder, relative to
 folder as for ``slam-compare``; on a remote Dask cluster, a path that is valid on the workers), or a
 table with the fields of
 :class:`agents.experiment.spec.DatasetLogs` (``dataset``, ``path``, ``robots``, ``duration``,
-``max_range``, ``truck``). Each UTIAS robot is a cell of its own (a log of its own). A real log has
+``max_range``, ``truck``, ``odometry_scale``). Each UTIAS robot is a cell of its own (a log of its own). A real log has
 one realisation, so a dataset cell's seeds are the estimators' seeds: seed ``s`` replays the same
 log with estimator seed ``estimator_seed(s, 0)``, as the simulated cells do. ``dataset_noise`` is
 the filter's noise model for the datasets (the ``noise`` axis is the simulated scenarios': its
@@ -290,6 +290,7 @@ class SweepSpec:
         table["datasets"] = [
             {k: v for k, v in dataclasses.asdict(d).items() if k in DATASET_FIELDS and v not in (None, ())}
             | {"robots": list(d.robots), "truck": dict(d.truck)}
+            | ({} if d.odometry_scale is None else {"odometry_scale": list(d.odometry_scale)})
             for d in self.datasets
         ]
         return table

@@ -27,7 +27,7 @@ __all__ = [
 #: The noise entry of a dataset cell that keeps the dataset's own noise model.
 DATASET_NOISE = "dataset"
 #: The fields a dataset entry's table may have (of :class:`agents.experiment.spec.DatasetLogs`).
-DATASET_FIELDS = ("dataset", "path", "robots", "duration", "max_range", "truck")
+DATASET_FIELDS = ("dataset", "path", "robots", "duration", "max_range", "truck", "odometry_scale")
 
 
 def canonical_plan(plan: str) -> str:
@@ -117,6 +117,8 @@ def dataset_entry(entry: Any) -> DatasetLogs:
         raise ValueError(f"dataset entry {entry!r}: robots must be a list, got {fields['robots']!r}")
     fields["robots"] = tuple(fields["robots"])
     fields["truck"] = tuple(sorted(dict(fields.get("truck", ())).items()))
+    if fields.get("odometry_scale") is not None:
+        fields["odometry_scale"] = tuple(fields["odometry_scale"])
     return DatasetLogs(**fields)
 
 

@@ -1,7 +1,7 @@
 """Loaders of real datasets into :class:`slam_env.EpisodeLog`."""
 
 from slam_env.datasets.text import DatasetError, read_table
-from slam_env.datasets.utias import UTIAS_NOISE, UTIAS_SENSOR, load_utias
+from slam_env.datasets.utias import UTIAS_NOISE, UTIAS_SENSOR, load_utias, odometry_scale_from_truth
 from slam_env.datasets.victoria import VICTORIA_NOISE, VICTORIA_SENSOR, VICTORIA_TRUCK, load_victoria
 
 __all__ = [
@@ -13,5 +13,6 @@ __all__ = [
     "DatasetError",
     "load_utias",
     "load_victoria",
+    "odometry_scale_from_truth",
     "read_table",
 ]

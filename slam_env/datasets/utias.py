@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ from slam_env.datasets.timeline import merge_timeline
 from slam_env.geometry import wrap_angle
 from slam_env.log import EpisodeLog
 
-__all__ = ["UTIAS_NOISE", "UTIAS_SENSOR", "load_utias"]
+__all__ = ["UTIAS_NOISE", "UTIAS_SENSOR", "load_utias", "odometry_scale_from_truth"]
 
 FIRST_LANDMARK_SUBJECT = 6
 ROBOT_SUBJECTS = range(1, 6)
@@ -64,6 +65,7 @@ def load_utias(
     noise: NoiseConfig = UTIAS_NOISE,
     max_range: float = UTIAS_SENSOR.max_range,
     duration: float | None = None,
+    odometry_scale: tuple[float, float] = (1.0, 1.0),
 ) -> EpisodeLog:
     """Load one robot of a MRCLAM dataset folder.
 
@@ -85,6 +87,9 @@ def load_utias(
         the constant range noise of before).
     duration : float, optional
         Use only the first ``duration`` seconds of the log.
+    odometry_scale : (float, float)
+        Factors on the logged forward speed and turn rate, a wheel calibration: the filters receive
+        (s_v v, s_w w). :func:`odometry_scale_from_truth` measures them against the motion capture.
 
     Returns
     -------
@@ -110,6 +115,7 @@ def load_utias(
         raise ValueError(f"robot must be 1 to 5, got {robot!r}")
     if isinstance(max_range, bool) or not (isinstance(max_range, (int, float)) and max_range > 0):
         raise ValueError(f"max_range must be a positive distance [m] (inf keeps all), got {max_range!r}")
+    scale = _positive_pair(odometry_scale, "odometry_scale")
     barcodes = read_table(folder / "Barcodes.dat", 2).astype(np.int64)
     landmarks = read_table(folder / "Landmark_Groundtruth.dat", 5)
     odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
@@ -149,7 +155,7 @@ def load_utias(
         initial = groundtruth[np.argmin(np.abs(groundtruth[:, 0])), 1:4]
     return merge_timeline(
         odo_times,
-        odometry[:, 1:3],
+        odometry[:, 1:3] * scale,
         scan_times - t0,
         [ids[s] for s in scans],
         [kept[s, 2] for s in scans],
@@ -173,7 +179,82 @@ def load_utias(
             "dropped_robot_measurements": int(is_robot.sum()),
             "dropped_unknown_barcodes": int((~is_robot & ~is_landmark).sum()),
             "max_range_m": float(max_range),
+            "odometry_scale": scale.tolist(),
             "measurements_beyond_range": int((is_landmark & ~in_reach).sum()),
             "landmark_subjects": subjects.tolist(),
         },
     )
+
+
+def _positive_pair(value: object, name: str) -> np.ndarray:
+    try:
+        pair = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        pair = np.empty(0)
+    if pair.shape != (2,) or not np.all(np.isfinite(pair)) or not np.all(pair > 0):
+        raise ValueError(f"{name} must be two positive finite factors (speed, turn rate), got {value!r}")
+    return pair
+
+
+def odometry_scale_from_truth(path: str | Path, robots: Iterable[int], window_s: float = 20.0) -> tuple[float, float]:
+    """The odometry's scale factors (speed, turn rate) against the motion capture of ``robots``.
+
+    The speed's factor is the motion capture's displacement, summed over the
+    1-s steps in which a robot moves, against the logged distance of those
+    steps. The turn rate's is the least-squares slope (with an offset) of the
+    motion capture's heading change against the logged one over windows of
+    ``window_s`` seconds: long windows keep the logged rate's noise from
+    flattening the slope (on Dataset 6 it is 0.90 over 1-s windows and 0.95
+    over 5-s and 20-s ones). Steps and windows across a gap in the motion
+    capture (a jump of 0.5 m in a second, or a heading change that differs by
+    more than 0.5 rad/s from the logged) are left out. On Dataset 6 the five
+    robots give (0.937, 0.946), and any four of them 0.930-0.942 and
+    0.935-0.951: the wheel odometry reports about 6% more distance and 5%
+    more turning than the robots made. The factors come from the session's
+    own motion capture, so a benchmark should take a robot's factors from the
+    other robots (``benchmarks/bench_utias.py --odometry-scale held-out``).
+
+    Returns
+    -------
+    (float, float)
+        The factors for :func:`load_utias`'s ``odometry_scale``.
+
+    Raises
+    ------
+    ValueError
+        If ``robots`` is empty, ``window_s`` is not positive, or the logs hold too little motion to
+        measure (under 1 m driven, or fewer than three windows).
+    """
+    robots = list(robots)
+    if not (isinstance(window_s, (int, float)) and math.isfinite(window_s) and window_s > 0):
+        raise ValueError(f"window_s must be a positive number of seconds, got {window_s!r}")
+    if not robots:
+        raise ValueError("robots must name at least one robot of the dataset")
+    folder = Path(path)
+    distance_logged = distance_true = 0.0
+    turns_logged, turns_true = [], []
+    for robot in robots:
+        odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
+        groundtruth = read_table(folder / f"Robot{robot}_Groundtruth.dat", 4)
+        odometry = odometry[np.argsort(odometry[:, 0], kind="stable")]
+        groundtruth = groundtruth[np.argsort(groundtruth[:, 0], kind="stable")]
+        start, end = max(odometry[0, 0], groundtruth[0, 0]), min(odometry[-1, 0], groundtruth[-1, 0])
+        steps = np.diff(odometry[:, 0])
+        travelled = np.concatenate([np.zeros((1, 2)), np.cumsum(odometry[:-1, 1:3] * steps[:, None], axis=0)])  # (T, 2)
+        seconds = np.arange(start, end, 1.0)
+        logged = np.diff(np.interp(seconds, odometry[:, 0], travelled[:, 0]))
+        moved = np.hypot(*(np.diff(np.interp(seconds, groundtruth[:, 0], groundtruth[:, k])) for k in (1, 2)))
+        forward = (logged > 0.05) & (moved < 0.5)  # moving, and no gap in the motion capture
+        distance_logged += float(logged[forward].sum())
+        distance_true += float(moved[forward].sum())
+        windows = np.arange(start, end, window_s)
+        logged_turn = np.diff(np.interp(windows, odometry[:, 0], travelled[:, 1]))
+        true_turn = np.diff(np.interp(windows, groundtruth[:, 0], np.unwrap(groundtruth[:, 3])))
+        ok = np.abs(true_turn - logged_turn) < 0.5 * window_s
+        turns_logged.append(logged_turn[ok])
+        turns_true.append(true_turn[ok])
+    x, y = np.concatenate(turns_logged), np.concatenate(turns_true)
+    if distance_logged < 1.0 or len(x) < 3:
+        raise ValueError(f"robots {robots}: too little motion to measure the odometry's scale")
+    slope = np.linalg.lstsq(np.column_stack([x, np.ones_like(x)]), y, rcond=None)[0][0]
+    return distance_true / distance_logged, float(slope)

@@ -48,6 +48,40 @@ def test_utias_range_cut(utias_excerpt):
             load_utias(utias_excerpt, 1, max_range=bad)
 
 
+def test_utias_odometry_scale(utias_excerpt):
+    """odometry_scale multiplies the logged speed and turn rate the filters receive, and is recorded."""
+    log = load_utias(utias_excerpt, 1, odometry_scale=(0.9, 1.5))
+    np.testing.assert_allclose(log.odometry, np.tile([0.45, 0.15], (len(log.times), 1)))
+    assert log.metadata["odometry_scale"] == [0.9, 1.5]
+    np.testing.assert_array_equal(log.true_poses, load_utias(utias_excerpt, 1).true_poses)  # the truth stays
+    for bad in ((0.0, 1.0), (1.0, -1.0), (1.0,), (1.0, float("nan")), "fast", None):
+        with pytest.raises(ValueError, match="odometry_scale"):
+            load_utias(utias_excerpt, 1, odometry_scale=bad)
+
+
+def test_odometry_scale_from_truth_recovers_a_wheel_calibration(tmp_path):
+    """A log whose odometry reports 1.25 times the motion capture's speed and turn rate (a wheel radius
+    25% too large) gives factors of 0.8 for both, here with a turn rate that changes sign."""
+    from slam_env.datasets import odometry_scale_from_truth
+
+    t = np.arange(0.0, 200.0, 0.01)
+    speed, turn = np.full_like(t, 0.2), 0.1 * np.sin(2 * np.pi * t / 60.0)  # [m/s], [rad/s]
+    heading = np.concatenate([[0.0], np.cumsum(turn[:-1] * 0.01)])
+    x = np.concatenate([[0.0], np.cumsum(speed[:-1] * np.cos(heading[:-1]) * 0.01)])
+    y = np.concatenate([[0.0], np.cumsum(speed[:-1] * np.sin(heading[:-1]) * 0.01)])
+    np.savetxt(tmp_path / "Robot1_Odometry.dat", np.column_stack([t, 1.25 * speed, 1.25 * turn])[::5])
+    np.savetxt(tmp_path / "Robot1_Groundtruth.dat", np.column_stack([t, x, y, heading])[::2])
+    v_scale, w_scale = odometry_scale_from_truth(tmp_path, [1])
+    assert v_scale == pytest.approx(0.8, rel=0.01) and w_scale == pytest.approx(0.8, rel=0.01)
+    with pytest.raises(ValueError, match="robots"):
+        odometry_scale_from_truth(tmp_path, [])
+    with pytest.raises(ValueError, match="window_s"):
+        odometry_scale_from_truth(tmp_path, [1], window_s=0.0)
+    np.savetxt(tmp_path / "Robot1_Odometry.dat", np.column_stack([t, 0 * speed, 0 * turn])[::5])  # standing
+    with pytest.raises(ValueError, match="too little motion"):
+        odometry_scale_from_truth(tmp_path, [1])
+
+
 def test_utias_errors(utias_excerpt):
     with pytest.raises(FileNotFoundError, match="Robot3_Odometry"):
         load_utias(utias_excerpt, 3)
@@ -107,6 +141,18 @@ def test_utias_real_files():
     assert 0.2 < log.scan_ranges.min() and log.scan_ranges.max() < 10.0  # metres
     assert np.abs(log.scan_bearings).max() < 0.6  # radians
     assert 0.75 < np.isfinite(log.true_poses).mean() < 0.85  # the motion capture stops before the odometry
+
+
+@needs_real
+def test_utias_odometry_over_reports_the_motion():
+    """Dataset 6's wheel odometry reports 4-7% more distance and 5% more turning than the motion capture
+    measured, on every four robots of five (the factors that ``bench_utias.py --odometry-scale held-out``
+    applies to the fifth)."""
+    from slam_env.datasets import odometry_scale_from_truth
+
+    for robot in range(1, 6):
+        v_scale, w_scale = odometry_scale_from_truth(UTIAS_REAL, [k for k in range(1, 6) if k != robot])
+        assert 0.92 < v_scale < 0.95 and 0.93 < w_scale < 0.96
 
 
 @pytest.mark.skipif(not VICTORIA_REAL.exists(), reason="shared/data is not beside the repository")

@@ -335,6 +335,17 @@ def test_dataset_options_enter_the_identity_only_when_given(utias_excerpt):
     assert cut.identity()["max_range"] == 2.0 and cut.load("utias", 1).n_scans == 1
     with pytest.raises(ValueError, match="truck"):
         DatasetLogs("utias", str(utias_excerpt), truck=(("wheelbase", 3.0),))
+    scaled = DatasetLogs("utias", str(utias_excerpt), odometry_scale=(0.5, 2.0))
+    assert scaled.identity()["odometry_scale"] == [0.5, 2.0]
+    np.testing.assert_allclose(scaled.load("utias", 1).odometry[0], [0.25, 0.2])  # the excerpt logs (0.5, 0.1)
+    with pytest.raises(ValueError, match="odometry_scale must be two positive"):
+        DatasetLogs("utias", str(utias_excerpt), odometry_scale=(0.5, -2.0))
+    from_table = SweepSpec.from_mapping({"plans": ["fastslam2"], "datasets": [
+        {"dataset": "utias", "path": str(utias_excerpt), "odometry_scale": [0.5, 2.0]}]})  # fmt: skip
+    assert from_table.datasets[0] == DatasetLogs(
+        "utias", str(utias_excerpt), (1, 2, 3, 4, 5), odometry_scale=(0.5, 2.0)
+    )
+    assert from_table.to_mapping()["datasets"][0]["odometry_scale"] == [0.5, 2.0]
     assert SweepSpec(plans=("fastslam2",)).identity().keys() == SweepSpec(plans=("LLLL",)).identity().keys()
     with_data = SweepSpec(plans=("fastslam2",), datasets=(f"utias:{utias_excerpt}",))
     shorter = SweepSpec(plans=("fastslam2",), datasets=({"dataset": "utias", "path": str(utias_excerpt),
