@@ -174,7 +174,10 @@ class DatasetLogs:
             if self.dataset != "utias":
                 raise ValueError("odometry_scale applies to the utias dataset only")
             scale = self.odometry_scale
-            if len(scale) != 2 or not all(isinstance(f, (int, float)) and math.isfinite(f) and f > 0 for f in scale):
+            factors = list(scale) if isinstance(scale, (tuple, list)) else []
+            if len(factors) != 2 or not all(
+                isinstance(f, (int, float)) and not isinstance(f, bool) and math.isfinite(f) and f > 0 for f in factors
+            ):
                 raise ValueError(f"odometry_scale must be two positive factors (speed, turn rate), got {scale!r}")
         valid = range(1, 6) if self.dataset == "utias" else range(1, 2)
         bad = [r for r in self.robots if r not in valid]

@@ -117,7 +117,7 @@ def dataset_entry(entry: Any) -> DatasetLogs:
         raise ValueError(f"dataset entry {entry!r}: robots must be a list, got {fields['robots']!r}")
     fields["robots"] = tuple(fields["robots"])
     fields["truck"] = tuple(sorted(dict(fields.get("truck", ())).items()))
-    if fields.get("odometry_scale") is not None:
+    if isinstance(fields.get("odometry_scale"), list):  # a table's array; anything else DatasetLogs refuses
         fields["odometry_scale"] = tuple(fields["odometry_scale"])
     return DatasetLogs(**fields)
 

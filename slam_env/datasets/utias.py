@@ -189,6 +189,8 @@ def load_utias(
 def _positive_pair(value: object, name: str) -> np.ndarray:
     try:
         pair = np.asarray(value, dtype=np.float64)
+        if np.asarray(value).dtype == np.bool_:  # True is not a factor
+            pair = np.empty(0)
     except (TypeError, ValueError):
         pair = np.empty(0)
     if pair.shape != (2,) or not np.all(np.isfinite(pair)) or not np.all(pair > 0):

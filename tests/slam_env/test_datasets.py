@@ -54,7 +54,7 @@ def test_utias_odometry_scale(utias_excerpt):
     np.testing.assert_allclose(log.odometry, np.tile([0.45, 0.15], (len(log.times), 1)))
     assert log.metadata["odometry_scale"] == [0.9, 1.5]
     np.testing.assert_array_equal(log.true_poses, load_utias(utias_excerpt, 1).true_poses)  # the truth stays
-    for bad in ((0.0, 1.0), (1.0, -1.0), (1.0,), (1.0, float("nan")), "fast", None):
+    for bad in ((0.0, 1.0), (1.0, -1.0), (1.0,), (1.0, float("nan")), "fast", None, (True, True)):
         with pytest.raises(ValueError, match="odometry_scale"):
             load_utias(utias_excerpt, 1, odometry_scale=bad)
 

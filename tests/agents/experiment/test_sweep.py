@@ -314,6 +314,8 @@ def test_dataset_noise_sets_the_given_fields_over_the_datasets_own(utias_excerpt
         ({"datasets": ["utias:/no/such/folder"]}, "does not exist"),
         ({"datasets": [{"dataset": "utias", "path": ".", "sensor": 1}]}, "unknown \\['sensor'\\]"),
         ({"datasets": [{"dataset": "utias", "path": ".", "robots": [6]}]}, "robots \\[6\\] do not exist"),
+        ({"datasets": [{"dataset": "utias", "path": ".", "odometry_scale": 0.9}]}, "odometry_scale must be two"),
+        ({"datasets": [{"dataset": "utias", "path": ".", "odometry_scale": [True, 1.0]}]}, "odometry_scale must be"),
         ({"datasets": ["victoria:."], "association": ["known"]}, "victoria has no landmark ids"),
         ({"datasets": ["utias:."], "dataset_noise": ["low"]}, "presets describe the simulator"),
         ({"datasets": ["utias:."], "dataset_noise": ["sigma_q=1"]}, "unknown field"),
