@@ -49,7 +49,7 @@ from agents.gwi.gaussian import mahalanobis_2d, wrapped_difference
 from agents.metrics import ospa
 from agents.models import RangeBearingModel
 from agents.replay import replay
-from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, load_utias, odometry_scale_from_truth
+from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, check_odometry_scale, load_utias, odometry_scale_from_truth
 from slam_env.geometry import wrap_angle
 
 DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "utias_mrclam" / "MRCLAM_Dataset6"
@@ -314,12 +314,12 @@ if __name__ == "__main__":
     unknown = set(noise) - {f.name for f in dataclasses.fields(UTIAS_NOISE)}
     if unknown:
         parser.error(f"--log-noise: unknown name(s) {sorted(unknown)}")
-    if args.odometry_scale == ["held-out"]:
-        odometry_scale: Any = "held-out"
-    elif len(args.odometry_scale) == 2:
-        odometry_scale = tuple(float(x) for x in args.odometry_scale)
-    else:
-        parser.error(f"--odometry-scale: two factors or held-out, got {args.odometry_scale}")
+    odometry_scale: Any = "held-out"
+    if args.odometry_scale != ["held-out"]:
+        try:
+            odometry_scale = tuple(check_odometry_scale([float(x) for x in args.odometry_scale]))
+        except ValueError:
+            parser.error(f"--odometry-scale: two positive factors or held-out, got {args.odometry_scale}")
     rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
                 tuple(args.seeds), args.true_path, args.particles, args.max_range, args.merge_clusters,
                 odometry_scale)  # fmt: skip

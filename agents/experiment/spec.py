@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -173,12 +172,7 @@ class DatasetLogs:
         if self.odometry_scale is not None:
             if self.dataset != "utias":
                 raise ValueError("odometry_scale applies to the utias dataset only")
-            scale = self.odometry_scale
-            factors = list(scale) if isinstance(scale, (tuple, list)) else []
-            if len(factors) != 2 or not all(
-                isinstance(f, (int, float)) and not isinstance(f, bool) and math.isfinite(f) and f > 0 for f in factors
-            ):
-                raise ValueError(f"odometry_scale must be two positive factors (speed, turn rate), got {scale!r}")
+            datasets.check_odometry_scale(self.odometry_scale)  # the loader's own rule, before any work
         valid = range(1, 6) if self.dataset == "utias" else range(1, 2)
         bad = [r for r in self.robots if r not in valid]
         if bad:

@@ -35,8 +35,8 @@ A dataset entry is ``"utias:PATH"`` / ``"victoria:PATH"`` (a folder, relative to
 folder as for ``slam-compare``; on a remote Dask cluster, a path that is valid on the workers), or a
 table with the fields of
 :class:`agents.experiment.spec.DatasetLogs` (``dataset``, ``path``, ``robots``, ``duration``,
-``max_range``, ``truck``, ``odometry_scale``). Each UTIAS robot is a cell of its own (a log of its own). A real log has
-one realisation, so a dataset cell's seeds are the estimators' seeds: seed ``s`` replays the same
+``max_range``, ``truck``, ``odometry_scale``). Each UTIAS robot is a cell of its own (a log of its
+own). A real log has one realisation, so a dataset cell's seeds are the estimators' seeds: seed ``s`` replays the same
 log with estimator seed ``estimator_seed(s, 0)``, as the simulated cells do. ``dataset_noise`` is
 the filter's noise model for the datasets (the ``noise`` axis is the simulated scenarios': its
 presets describe the simulator). Victoria Park's truth is GPS in another frame, so its path error

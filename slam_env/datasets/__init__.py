@@ -1,7 +1,13 @@
 """Loaders of real datasets into :class:`slam_env.EpisodeLog`."""
 
 from slam_env.datasets.text import DatasetError, read_table
-from slam_env.datasets.utias import UTIAS_NOISE, UTIAS_SENSOR, load_utias, odometry_scale_from_truth
+from slam_env.datasets.utias import (
+    UTIAS_NOISE,
+    UTIAS_SENSOR,
+    check_odometry_scale,
+    load_utias,
+    odometry_scale_from_truth,
+)
 from slam_env.datasets.victoria import VICTORIA_NOISE, VICTORIA_SENSOR, VICTORIA_TRUCK, load_victoria
 
 __all__ = [
@@ -11,6 +17,7 @@ __all__ = [
     "VICTORIA_SENSOR",
     "VICTORIA_TRUCK",
     "DatasetError",
+    "check_odometry_scale",
     "load_utias",
     "load_victoria",
     "odometry_scale_from_truth",

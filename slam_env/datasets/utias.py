@@ -14,6 +14,7 @@ import dataclasses
 import math
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from slam_env.datasets.timeline import merge_timeline
 from slam_env.geometry import wrap_angle
 from slam_env.log import EpisodeLog
 
-__all__ = ["UTIAS_NOISE", "UTIAS_SENSOR", "load_utias", "odometry_scale_from_truth"]
+__all__ = ["UTIAS_NOISE", "UTIAS_SENSOR", "check_odometry_scale", "load_utias", "odometry_scale_from_truth"]
 
 FIRST_LANDMARK_SUBJECT = 6
 ROBOT_SUBJECTS = range(1, 6)
@@ -115,7 +116,7 @@ def load_utias(
         raise ValueError(f"robot must be 1 to 5, got {robot!r}")
     if isinstance(max_range, bool) or not (isinstance(max_range, (int, float)) and max_range > 0):
         raise ValueError(f"max_range must be a positive distance [m] (inf keeps all), got {max_range!r}")
-    scale = _positive_pair(odometry_scale, "odometry_scale")
+    scale = check_odometry_scale(odometry_scale)
     barcodes = read_table(folder / "Barcodes.dat", 2).astype(np.int64)
     landmarks = read_table(folder / "Landmark_Groundtruth.dat", 5)
     odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
@@ -186,16 +187,26 @@ def load_utias(
     )
 
 
-def _positive_pair(value: object, name: str) -> np.ndarray:
+def check_odometry_scale(value: Any) -> np.ndarray:
+    """``value`` as the two factors (speed, turn rate) of :func:`load_utias`'s ``odometry_scale``.
+
+    Raises
+    ------
+    ValueError
+        Unless ``value`` is two finite positive numbers (booleans are not factors).
+    """
     try:
-        pair = np.asarray(value, dtype=np.float64)
-        if np.asarray(value).dtype == np.bool_:  # True is not a factor
+        items = list(value)
+    except TypeError:
+        items = []
+    if len(items) == 2 and not any(isinstance(v, (bool, np.bool_)) for v in items):
+        try:
+            pair = np.asarray(items, dtype=np.float64)
+        except (TypeError, ValueError):
             pair = np.empty(0)
-    except (TypeError, ValueError):
-        pair = np.empty(0)
-    if pair.shape != (2,) or not np.all(np.isfinite(pair)) or not np.all(pair > 0):
-        raise ValueError(f"{name} must be two positive finite factors (speed, turn rate), got {value!r}")
-    return pair
+        if pair.shape == (2,) and np.all(np.isfinite(pair)) and np.all(pair > 0):
+            return pair
+    raise ValueError(f"odometry_scale must be two positive finite factors (speed, turn rate), got {value!r}")
 
 
 def odometry_scale_from_truth(path: str | Path, robots: Iterable[int], window_s: float = 20.0) -> tuple[float, float]:
@@ -211,7 +222,7 @@ def odometry_scale_from_truth(path: str | Path, robots: Iterable[int], window_s:
     capture (a jump of 0.5 m in a second, or a heading change that differs by
     more than 0.5 rad/s from the logged) are left out. On Dataset 6 the five
     robots give (0.937, 0.946), and any four of them 0.930-0.942 and
-    0.935-0.951: the wheel odometry reports about 6% more distance and 5%
+    0.935-0.951: the wheel odometry reports about 7% more distance and 6%
     more turning than the robots made. The factors come from the session's
     own motion capture, so a benchmark should take a robot's factors from the
     other robots (``benchmarks/bench_utias.py --odometry-scale held-out``).

@@ -54,7 +54,7 @@ def test_utias_odometry_scale(utias_excerpt):
     np.testing.assert_allclose(log.odometry, np.tile([0.45, 0.15], (len(log.times), 1)))
     assert log.metadata["odometry_scale"] == [0.9, 1.5]
     np.testing.assert_array_equal(log.true_poses, load_utias(utias_excerpt, 1).true_poses)  # the truth stays
-    for bad in ((0.0, 1.0), (1.0, -1.0), (1.0,), (1.0, float("nan")), "fast", None, (True, True)):
+    for bad in ((0.0, 1.0), (1.0, -1.0), (1.0,), (1.0, float("nan")), "fast", None, (True, True), (True, 1.0), "ab"):
         with pytest.raises(ValueError, match="odometry_scale"):
             load_utias(utias_excerpt, 1, odometry_scale=bad)
 
@@ -145,9 +145,9 @@ def test_utias_real_files():
 
 @needs_real
 def test_utias_odometry_over_reports_the_motion():
-    """Dataset 6's wheel odometry reports 4-7% more distance and 5% more turning than the motion capture
-    measured, on every four robots of five (the factors that ``bench_utias.py --odometry-scale held-out``
-    applies to the fifth)."""
+    """Dataset 6's wheel odometry reports 5-9% more distance and 4-8% more turning than the motion
+    capture measured (factors 0.92-0.95 and 0.93-0.96), on every four robots of five (the factors
+    that ``bench_utias.py --odometry-scale held-out`` applies to the fifth)."""
     from slam_env.datasets import odometry_scale_from_truth
 
     for robot in range(1, 6):
