@@ -4,7 +4,8 @@ estimators (100 particles unless ``--particles``), with known and with estimated
 Run: ``python benchmarks/bench_utias.py [--path DIR] [--jobs 2] [--backend numpy|numba] [--name utias]
 [--associations known ml jcbb] [--estimators fastslam2 ...] [--log-noise sigma_b=0.015 ...]
 [--option miss_penalty=0.3 ...] [--seeds 1 2 3] [--particles 100] [--max-range 9] [--true-path]
-[--merge-clusters 0.3] [--odometry-scale held-out|V W] [--range-residuals]``; writes
+[--merge-clusters 0.3] [--odometry-scale held-out|V W] [--odometry-curvature held-out|K]
+[--range-residuals]``; writes
 benchmarks/results/local/<name>.json and prints a Markdown table (the README's is ``--backend numpy``).
 ``--log-noise`` replaces fields of the filters' noise model (``slam_env.datasets.UTIAS_NOISE``);
 ``--option`` sets estimator settings (as ``slam-run --option``); ``--seeds`` are the estimators' seeds
@@ -19,7 +20,9 @@ costs the path.
 ``--odometry-scale V W`` multiplies the logged speed and turn rate by V and W (a wheel calibration);
 ``--odometry-scale held-out`` takes each robot's factors from the motion capture of the other four
 (:func:`slam_env.datasets.odometry_scale_from_truth`), so that no robot is calibrated on its own
-ground truth.
+ground truth. ``--odometry-curvature K`` adds K [rad/m] per metre driven to the turn rate (unequal
+wheels); ``held-out`` fits it on the other four robots, under the scale this robot gets
+(:func:`slam_env.datasets.odometry_curvature_from_truth`).
 
 Each row's ``map_ospa_m`` scores the map estimate; ``map_ospa_every_landmark_m`` scores every landmark
 of the most probable particle, with what ``report_after`` and ``report_detection_share`` leave out.
@@ -49,7 +52,15 @@ from agents.gwi.gaussian import mahalanobis_2d, wrapped_difference
 from agents.metrics import ospa
 from agents.models import RangeBearingModel
 from agents.replay import replay
-from slam_env.datasets import UTIAS_NOISE, UTIAS_SENSOR, check_odometry_scale, load_utias, odometry_scale_from_truth
+from slam_env.datasets import (
+    UTIAS_NOISE,
+    UTIAS_SENSOR,
+    check_odometry_curvature,
+    check_odometry_scale,
+    load_utias,
+    odometry_curvature_from_truth,
+    odometry_scale_from_truth,
+)
 from slam_env.geometry import wrap_angle
 
 DEFAULT_PATH = Path(__file__).resolve().parents[2] / "shared" / "data" / "utias_mrclam" / "MRCLAM_Dataset6"
@@ -174,13 +185,20 @@ def every_landmark_ospa(agent: Any, log: Any, result: Any) -> float | None:
 
 
 def one_robot(
-    task: tuple[str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float, float, Any],
+    task: tuple[
+        str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float, float, Any, Any
+    ],
 ) -> list[dict]:
-    path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range, merge, scale = task
+    (path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range, merge, scale,
+     curvature) = task  # fmt: skip
+    others = [k for k in range(1, 6) if k != robot]
     if scale == "held-out":
-        scale = odometry_scale_from_truth(path, [k for k in range(1, 6) if k != robot])
+        scale = odometry_scale_from_truth(path, others)
+    if curvature == "held-out":
+        curvature = odometry_curvature_from_truth(path, others, scale)  # under the scale the filters get
     noise_model = dataclasses.replace(UTIAS_NOISE, **noise)
-    log = load_utias(path, robot, noise=noise_model, max_range=max_range, odometry_scale=scale)
+    log = load_utias(path, robot, noise=noise_model, max_range=max_range, odometry_scale=scale,
+                     odometry_curvature=curvature)  # fmt: skip
     if merge > 0:
         log = merge_cluster_ids(log, merge)
     if true_path:
@@ -221,6 +239,7 @@ def one_robot(
                         "max_range_m": float(max_range),
                         "merge_clusters_m": float(merge),
                         "odometry_scale": [float(x) for x in scale],
+                        "odometry_curvature_rad_per_m": float(curvature),
                     }
                 )
     return rows
@@ -230,9 +249,11 @@ def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, 
          associations: tuple[str, ...] = ASSOCIATIONS, estimators: tuple[str, ...] = ESTIMATORS,
          noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False,
          particles: int = 100, max_range: float = UTIAS_SENSOR.max_range,
-         merge_clusters: float = 0.0, odometry_scale: Any = (1.0, 1.0)) -> list[dict]:  # fmt: skip
+         merge_clusters: float = 0.0, odometry_scale: Any = (1.0, 1.0),
+         odometry_curvature: Any = 0.0) -> list[dict]:  # fmt: skip
     common = (dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path, particles)
-    tasks = [(str(path), k, *common, max_range, merge_clusters, odometry_scale) for k in range(1, 6)]
+    tasks = [(str(path), k, *common, max_range, merge_clusters, odometry_scale, odometry_curvature)
+             for k in range(1, 6)]  # fmt: skip
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, tasks) for r in part]
     save_result(name, rows, indent=1)
@@ -301,6 +322,9 @@ if __name__ == "__main__":
     parser.add_argument("--odometry-scale", nargs="+", default=["1", "1"], metavar="V W",
                         help="factors on the logged speed and turn rate, or held-out: each robot's from the "
                         "motion capture of the other four (default 1 1)")  # fmt: skip
+    parser.add_argument("--odometry-curvature", default="0", metavar="K",
+                        help="a curvature bias [rad/m] added to the turn rate per metre driven, or held-out: "
+                        "each robot's from the other four, under its scale (default 0)")  # fmt: skip
     parser.add_argument("--max-range", type=float, default=UTIAS_SENSOR.max_range,
                         help="drop measurements beyond this range [m] (default 9: keeps all)")  # fmt: skip
     args = parser.parse_args()
@@ -320,7 +344,13 @@ if __name__ == "__main__":
             odometry_scale = tuple(check_odometry_scale([float(x) for x in args.odometry_scale]))
         except ValueError:
             parser.error(f"--odometry-scale: two positive factors or held-out, got {args.odometry_scale}")
+    odometry_curvature: Any = "held-out"
+    if args.odometry_curvature != "held-out":
+        try:
+            odometry_curvature = check_odometry_curvature(float(args.odometry_curvature))
+        except ValueError:
+            parser.error(f"--odometry-curvature: a finite curvature [rad/m] or held-out, got {args.odometry_curvature}")
     rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
                 tuple(args.seeds), args.true_path, args.particles, args.max_range, args.merge_clusters,
-                odometry_scale)  # fmt: skip
+                odometry_scale, odometry_curvature)  # fmt: skip
     print(table(rows))

@@ -240,6 +240,7 @@ COMPARE_CASES = [
     ("option twice", ["--option", "gate_new=30", "--option", "gate_new=31"], "more than once"),
     ("truck on sim", ["--truck", "laser_x=1"], "--truck"),
     ("odometry scale on sim", ["--odometry-scale", "0.9", "0.9"], "--odometry-scale"),
+    ("odometry curvature on sim", ["--odometry-curvature", "-0.04"], "--odometry-curvature"),
     ("utias without path", ["--dataset", "utias"], "--path"),
     ("victoria two runs", ["--dataset", "victoria", "--path", ".", "--runs", "2"], "one log"),
     ("utias robot 6", ["--dataset", "utias", "--path", ".", "--seed", "6", "--runs", "1"], "robots 1-5"),
@@ -258,6 +259,16 @@ RUN_CASES = [
         "odometry scale not positive",
         ["--dataset", "utias", "--path", ".", "--odometry-scale", "0", "1"],
         "odometry_scale",
+    ),
+    (
+        "odometry curvature not finite",
+        ["--dataset", "utias", "--path", ".", "--odometry-curvature", "nan"],
+        "odometry_curvature",
+    ),
+    (
+        "odometry curvature on victoria",
+        ["--dataset", "victoria", "--path", ".", "--odometry-curvature", "-0.04"],
+        "utias dataset only",
     ),
     (
         "odometry scale on victoria",

@@ -76,6 +76,9 @@ def add_log_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--odometry-scale", type=float, nargs=2, default=None, metavar=("V", "W"),
                         help="utias: factors on the logged speed and turn rate (a wheel calibration; "
                         "Dataset 6's motion capture gives about 0.94 0.95)")  # fmt: skip
+    parser.add_argument("--odometry-curvature", type=float, default=None, metavar="K",
+                        help="utias: a curvature bias [rad/m] added to the turn rate per metre driven "
+                        "(unequal wheels; Dataset 6's motion capture gives about -0.04)")  # fmt: skip
     parser.add_argument("--log-noise", action="append", default=[], metavar="KEY=VALUE",
                         help="datasets: the filters' noise, repeatable: sigma_v [m/s], sigma_g [rad], sigma_r [m], "
                         "sigma_b [rad], sigma_r_per_m [m/m]")  # fmt: skip
@@ -168,7 +171,8 @@ def spec_from_arguments(
     """The experiment the options describe; every option error is a ``ValueError`` naming the option."""
     if args.dataset == "sim":
         given = [f for f, v in (("--duration", args.duration), ("--max-range", args.max_range), ("--truck", args.truck),
-                                ("--log-noise", args.log_noise), ("--odometry-scale", args.odometry_scale))
+                                ("--log-noise", args.log_noise), ("--odometry-scale", args.odometry_scale),
+                                ("--odometry-curvature", args.odometry_curvature is not None))
                  if v]  # fmt: skip
         if given:
             raise ValueError(f"{given} apply to --dataset utias / victoria")
@@ -192,7 +196,8 @@ def spec_from_arguments(
         truck = _pairs(args.truck, "--truck", ("wheelbase", "encoder_offset", "laser_x", "laser_y"))
         log_noise = _pairs(args.log_noise, "--log-noise", NOISE_FIELDS)
         scale = None if args.odometry_scale is None else tuple(args.odometry_scale)
-        logs = DatasetLogs(args.dataset, args.path, robots, args.duration, args.max_range, truck, log_noise, scale)
+        logs = DatasetLogs(args.dataset, args.path, robots, args.duration, args.max_range, truck, log_noise, scale,
+                           args.odometry_curvature)  # fmt: skip
     association = args.association or ("ml" if (args.dataset == "victoria" or args.hide_ids) else "known")
     options = [parse_option(text) for text in args.option]
     keys = [k for k, _ in options]

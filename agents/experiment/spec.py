@@ -142,6 +142,9 @@ class DatasetLogs:
     odometry_scale : (float, float), optional
         UTIAS: factors on the logged speed and turn rate, a wheel calibration
         (``slam_env.datasets.load_utias``; ``odometry_scale_from_truth`` measures them).
+    odometry_curvature : float, optional
+        UTIAS: a curvature bias [rad/m] added to the turn rate per metre driven, unequal wheels
+        (``odometry_curvature_from_truth`` measures it).
     noise : tuple of (name, value)
         Overrides of the dataset's noise (``sigma_v``, ``sigma_g``, ``sigma_r``, ``sigma_b``,
         ``sigma_r_per_m``).
@@ -155,6 +158,7 @@ class DatasetLogs:
     truck: tuple[tuple[str, float], ...] = ()
     noise: tuple[tuple[str, float], ...] = ()
     odometry_scale: tuple[float, float] | None = None
+    odometry_curvature: float | None = None
 
     def __post_init__(self) -> None:
         if self.dataset not in DATASETS:
@@ -173,6 +177,10 @@ class DatasetLogs:
             if self.dataset != "utias":
                 raise ValueError("odometry_scale applies to the utias dataset only")
             datasets.check_odometry_scale(self.odometry_scale)  # the loader's own rule, before any work
+        if self.odometry_curvature is not None:
+            if self.dataset != "utias":
+                raise ValueError("odometry_curvature applies to the utias dataset only")
+            datasets.check_odometry_curvature(self.odometry_curvature)
         valid = range(1, 6) if self.dataset == "utias" else range(1, 2)
         bad = [r for r in self.robots if r not in valid]
         if bad:
@@ -200,6 +208,8 @@ class DatasetLogs:
         if self.dataset == "utias":
             if self.odometry_scale is not None:
                 extra["odometry_scale"] = tuple(self.odometry_scale)
+            if self.odometry_curvature is not None:
+                extra["odometry_curvature"] = self.odometry_curvature
             return datasets.load_utias(self.path, index, noise=noise, duration=self.duration, **extra)
         return datasets.load_victoria(self.path, noise=noise, truck=dict(self.truck), duration=self.duration, **extra)
 
@@ -208,7 +218,8 @@ class DatasetLogs:
         # the options only when set: an experiment without them keeps the identity it had before they entered it
         options = {"duration": self.duration, "max_range": self.max_range, "truck": [list(t) for t in self.truck],
                    "noise": [list(n) for n in self.noise],
-                   "odometry_scale": None if self.odometry_scale is None else list(self.odometry_scale)}  # fmt: skip
+                   "odometry_scale": None if self.odometry_scale is None else list(self.odometry_scale),
+                   "odometry_curvature": self.odometry_curvature}  # fmt: skip
         return {
             "logs": "dataset",
             "dataset": self.dataset,

@@ -27,7 +27,7 @@ __all__ = [
 #: The noise entry of a dataset cell that keeps the dataset's own noise model.
 DATASET_NOISE = "dataset"
 #: The fields a dataset entry's table may have (of :class:`agents.experiment.spec.DatasetLogs`).
-DATASET_FIELDS = ("dataset", "path", "robots", "duration", "max_range", "truck", "odometry_scale")
+DATASET_FIELDS = ("dataset", "path", "robots", "duration", "max_range", "truck", "odometry_scale", "odometry_curvature")
 
 
 def canonical_plan(plan: str) -> str:

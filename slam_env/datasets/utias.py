@@ -24,7 +24,15 @@ from slam_env.datasets.timeline import merge_timeline
 from slam_env.geometry import wrap_angle
 from slam_env.log import EpisodeLog
 
-__all__ = ["UTIAS_NOISE", "UTIAS_SENSOR", "check_odometry_scale", "load_utias", "odometry_scale_from_truth"]
+__all__ = [
+    "UTIAS_NOISE",
+    "UTIAS_SENSOR",
+    "check_odometry_curvature",
+    "check_odometry_scale",
+    "load_utias",
+    "odometry_curvature_from_truth",
+    "odometry_scale_from_truth",
+]
 
 FIRST_LANDMARK_SUBJECT = 6
 ROBOT_SUBJECTS = range(1, 6)
@@ -67,6 +75,7 @@ def load_utias(
     max_range: float = UTIAS_SENSOR.max_range,
     duration: float | None = None,
     odometry_scale: tuple[float, float] = (1.0, 1.0),
+    odometry_curvature: float = 0.0,
 ) -> EpisodeLog:
     """Load one robot of a MRCLAM dataset folder.
 
@@ -91,6 +100,9 @@ def load_utias(
     odometry_scale : (float, float)
         Factors on the logged forward speed and turn rate, a wheel calibration: the filters receive
         (s_v v, s_w w). :func:`odometry_scale_from_truth` measures them against the motion capture.
+    odometry_curvature : float
+        A curvature bias k [rad/m] added to the turn rate per metre driven: the filters receive the
+        turn rate s_w w + k s_v v (unequal wheel diameters; :func:`odometry_curvature_from_truth`).
 
     Returns
     -------
@@ -117,6 +129,7 @@ def load_utias(
     if isinstance(max_range, bool) or not (isinstance(max_range, (int, float)) and max_range > 0):
         raise ValueError(f"max_range must be a positive distance [m] (inf keeps all), got {max_range!r}")
     scale = check_odometry_scale(odometry_scale)
+    curvature = check_odometry_curvature(odometry_curvature)
     barcodes = read_table(folder / "Barcodes.dat", 2).astype(np.int64)
     landmarks = read_table(folder / "Landmark_Groundtruth.dat", 5)
     odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
@@ -151,12 +164,15 @@ def load_utias(
             raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
         odometry = odometry[odometry[:, 0] - t0 <= duration]
     odo_times = odometry[:, 0] - t0
+    controls = odometry[:, 1:3] * scale
+    if curvature != 0.0:
+        controls[:, 1] += curvature * controls[:, 0]
     initial = truth(np.array([0.0]))[0]
     if not np.all(np.isfinite(initial)):
         initial = groundtruth[np.argmin(np.abs(groundtruth[:, 0])), 1:4]
     return merge_timeline(
         odo_times,
-        odometry[:, 1:3] * scale,
+        controls,
         scan_times - t0,
         [ids[s] for s in scans],
         [kept[s, 2] for s in scans],
@@ -181,6 +197,7 @@ def load_utias(
             "dropped_unknown_barcodes": int((~is_robot & ~is_landmark).sum()),
             "max_range_m": float(max_range),
             "odometry_scale": scale.tolist(),
+            "odometry_curvature_rad_per_m": curvature,
             "measurements_beyond_range": int((is_landmark & ~in_reach).sum()),
             "landmark_subjects": subjects.tolist(),
         },
@@ -207,6 +224,57 @@ def check_odometry_scale(value: Any) -> np.ndarray:
         if pair.shape == (2,) and np.all(np.isfinite(pair)) and np.all(pair > 0):
             return pair
     raise ValueError(f"odometry_scale must be two positive finite factors (speed, turn rate), got {value!r}")
+
+
+def _odometry_against_truth(folder: Path, robot: int, window_s: float) -> tuple[float, float, np.ndarray]:
+    """One robot's logged odometry beside its motion capture.
+
+    Returns the logged and the true distance over the 1-s steps in which the robot moves, and a
+    (K, 3) array of ``window_s``-second windows: logged turn [rad], logged distance [m], true turn
+    [rad]. Steps and windows across a gap in the motion capture (a jump of 0.5 m in a second, or a
+    heading change that differs by more than 0.5 rad/s from the logged) are left out.
+    """
+    odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
+    groundtruth = read_table(folder / f"Robot{robot}_Groundtruth.dat", 4)
+    odometry = odometry[np.argsort(odometry[:, 0], kind="stable")]
+    groundtruth = groundtruth[np.argsort(groundtruth[:, 0], kind="stable")]
+    start, end = max(odometry[0, 0], groundtruth[0, 0]), min(odometry[-1, 0], groundtruth[-1, 0])
+    steps = np.diff(odometry[:, 0])
+    travelled = np.concatenate([np.zeros((1, 2)), np.cumsum(odometry[:-1, 1:3] * steps[:, None], axis=0)])  # (T, 2)
+    seconds = np.arange(start, end, 1.0)
+    logged = np.diff(np.interp(seconds, odometry[:, 0], travelled[:, 0]))
+    moved = np.hypot(*(np.diff(np.interp(seconds, groundtruth[:, 0], groundtruth[:, k])) for k in (1, 2)))
+    forward = (logged > 0.05) & (moved < 0.5)  # moving, and no gap in the motion capture
+    windows = np.arange(start, end, window_s)
+    logged_turn = np.diff(np.interp(windows, odometry[:, 0], travelled[:, 1]))
+    logged_distance = np.diff(np.interp(windows, odometry[:, 0], travelled[:, 0]))
+    true_turn = np.diff(np.interp(windows, groundtruth[:, 0], np.unwrap(groundtruth[:, 3])))
+    ok = np.abs(true_turn - logged_turn) < 0.5 * window_s
+    table = np.column_stack([logged_turn, logged_distance, true_turn])[ok]
+    return float(logged[forward].sum()), float(moved[forward].sum()), table
+
+
+def _robots_to_fit(robots: Iterable[int], window_s: float) -> list[int]:
+    robots = list(robots)
+    if not (isinstance(window_s, (int, float)) and math.isfinite(window_s) and window_s > 0):
+        raise ValueError(f"window_s must be a positive number of seconds, got {window_s!r}")
+    if not robots:
+        raise ValueError("robots must name at least one robot of the dataset")
+    return robots
+
+
+def check_odometry_curvature(value: Any) -> float:
+    """``value`` as :func:`load_utias`'s ``odometry_curvature`` [rad/m].
+
+    Raises
+    ------
+    ValueError
+        Unless ``value`` is a finite real number (a boolean is not a curvature).
+    """
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
+        if math.isfinite(value):
+            return float(value)
+    raise ValueError(f"odometry_curvature must be a finite curvature bias [rad/m], got {value!r}")
 
 
 def odometry_scale_from_truth(path: str | Path, robots: Iterable[int], window_s: float = 20.0) -> tuple[float, float]:
@@ -238,36 +306,54 @@ def odometry_scale_from_truth(path: str | Path, robots: Iterable[int], window_s:
         If ``robots`` is empty, ``window_s`` is not positive, or the logs hold too little motion to
         measure (under 1 m driven, or fewer than three windows).
     """
-    robots = list(robots)
-    if not (isinstance(window_s, (int, float)) and math.isfinite(window_s) and window_s > 0):
-        raise ValueError(f"window_s must be a positive number of seconds, got {window_s!r}")
-    if not robots:
-        raise ValueError("robots must name at least one robot of the dataset")
-    folder = Path(path)
+    robots = _robots_to_fit(robots, window_s)
     distance_logged = distance_true = 0.0
-    turns_logged, turns_true = [], []
+    tables = []
     for robot in robots:
-        odometry = read_table(folder / f"Robot{robot}_Odometry.dat", 3)
-        groundtruth = read_table(folder / f"Robot{robot}_Groundtruth.dat", 4)
-        odometry = odometry[np.argsort(odometry[:, 0], kind="stable")]
-        groundtruth = groundtruth[np.argsort(groundtruth[:, 0], kind="stable")]
-        start, end = max(odometry[0, 0], groundtruth[0, 0]), min(odometry[-1, 0], groundtruth[-1, 0])
-        steps = np.diff(odometry[:, 0])
-        travelled = np.concatenate([np.zeros((1, 2)), np.cumsum(odometry[:-1, 1:3] * steps[:, None], axis=0)])  # (T, 2)
-        seconds = np.arange(start, end, 1.0)
-        logged = np.diff(np.interp(seconds, odometry[:, 0], travelled[:, 0]))
-        moved = np.hypot(*(np.diff(np.interp(seconds, groundtruth[:, 0], groundtruth[:, k])) for k in (1, 2)))
-        forward = (logged > 0.05) & (moved < 0.5)  # moving, and no gap in the motion capture
-        distance_logged += float(logged[forward].sum())
-        distance_true += float(moved[forward].sum())
-        windows = np.arange(start, end, window_s)
-        logged_turn = np.diff(np.interp(windows, odometry[:, 0], travelled[:, 1]))
-        true_turn = np.diff(np.interp(windows, groundtruth[:, 0], np.unwrap(groundtruth[:, 3])))
-        ok = np.abs(true_turn - logged_turn) < 0.5 * window_s
-        turns_logged.append(logged_turn[ok])
-        turns_true.append(true_turn[ok])
-    x, y = np.concatenate(turns_logged), np.concatenate(turns_true)
+        logged, moved, table = _odometry_against_truth(Path(path), robot, window_s)
+        distance_logged += logged
+        distance_true += moved
+        tables.append(table)
+    windows = np.concatenate(tables)
+    x, y = windows[:, 0], windows[:, 2]
     if distance_logged < 1.0 or len(x) < 3:
         raise ValueError(f"robots {robots}: too little motion to measure the odometry's scale")
     slope = np.linalg.lstsq(np.column_stack([x, np.ones_like(x)]), y, rcond=None)[0][0]
     return distance_true / distance_logged, float(slope)
+
+
+def odometry_curvature_from_truth(
+    path: str | Path, robots: Iterable[int], odometry_scale: Any, window_s: float = 20.0
+) -> float:
+    """The odometry's curvature bias [rad/m] against the motion capture of ``robots``.
+
+    Wheels of unequal diameter turn a differential-drive robot that its
+    odometry reports as driving straight, by an angle proportional to the
+    distance driven (the type-A systematic error of Borenstein and Feng's
+    UMBmark, 1996). With ``odometry_scale`` (s_v, s_w) applied, the bias is the
+    least-squares slope, through the origin, of the turn left over
+    (true - s_w * logged) against the calibrated distance (s_v * logged) over
+    windows of ``window_s`` seconds. On Dataset 6 any four robots give -0.034
+    to -0.047 rad/m: the robots turn about 2 deg per metre more to the right
+    than their odometry says. With it dead reckoning ends closer to the truth
+    on four robots of five, but the ML runs did worse (README, UTIAS section;
+    ``benchmarks/results/utias_odometry_curvature_held_out_numba.json``).
+
+    Returns
+    -------
+    float
+        The curvature for :func:`load_utias`'s ``odometry_curvature`` [rad/m].
+
+    Raises
+    ------
+    ValueError
+        As :func:`odometry_scale_from_truth`, and for a bad ``odometry_scale``.
+    """
+    robots = _robots_to_fit(robots, window_s)
+    s_v, s_w = check_odometry_scale(odometry_scale)
+    windows = np.concatenate([_odometry_against_truth(Path(path), robot, window_s)[2] for robot in robots])
+    distance = s_v * windows[:, 1]
+    if len(windows) < 3 or float(np.abs(distance).sum()) < 1.0:
+        raise ValueError(f"robots {robots}: too little motion to measure the odometry's curvature")
+    left_over = windows[:, 2] - s_w * windows[:, 0]
+    return float(distance @ left_over / (distance @ distance))

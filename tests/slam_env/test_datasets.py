@@ -82,6 +82,46 @@ def test_odometry_scale_from_truth_recovers_a_wheel_calibration(tmp_path):
         odometry_scale_from_truth(tmp_path, [1])
 
 
+def test_utias_odometry_curvature(utias_excerpt):
+    """odometry_curvature adds k [rad/m] per calibrated metre to the turn rate, and is recorded."""
+    log = load_utias(utias_excerpt, 1, odometry_scale=(0.9, 1.5), odometry_curvature=-0.2)
+    np.testing.assert_allclose(log.odometry, np.tile([0.45, 0.15 - 0.2 * 0.45], (len(log.times), 1)))
+    assert log.metadata["odometry_curvature_rad_per_m"] == -0.2
+    assert load_utias(utias_excerpt, 1).metadata["odometry_curvature_rad_per_m"] == 0.0
+    for bad in (float("nan"), float("inf"), True, "left", None, (0.1,)):
+        with pytest.raises(ValueError, match="odometry_curvature"):
+            load_utias(utias_excerpt, 1, odometry_curvature=bad)
+
+
+def test_odometry_curvature_from_truth_recovers_unequal_wheels(tmp_path):
+    """A robot that turns 0.05 rad per metre more to the right than its odometry says (and whose
+    odometry reports 1.25 times its speed and turn rate) gives a scale of 0.8 and a curvature of
+    -0.05 rad/m: the constant speed makes the curvature a constant offset, which the scale's fit
+    takes out of the slope."""
+    from slam_env.datasets import odometry_curvature_from_truth, odometry_scale_from_truth
+
+    t = np.arange(0.0, 200.0, 0.01)
+    speed, commanded = np.full_like(t, 0.2), 0.1 * np.sin(2 * np.pi * t / 60.0)  # [m/s], [rad/s]
+    turn = commanded - 0.05 * speed  # the true turn rate [rad/s]
+    heading = np.concatenate([[0.0], np.cumsum(turn[:-1] * 0.01)])
+    x = np.concatenate([[0.0], np.cumsum(speed[:-1] * np.cos(heading[:-1]) * 0.01)])
+    y = np.concatenate([[0.0], np.cumsum(speed[:-1] * np.sin(heading[:-1]) * 0.01)])
+    np.savetxt(tmp_path / "Robot1_Odometry.dat", np.column_stack([t, 1.25 * speed, 1.25 * commanded])[::5])
+    np.savetxt(tmp_path / "Robot1_Groundtruth.dat", np.column_stack([t, x, y, heading])[::2])
+    scale = odometry_scale_from_truth(tmp_path, [1])
+    assert scale == pytest.approx((0.8, 0.8), rel=0.01)
+    assert odometry_curvature_from_truth(tmp_path, [1], scale) == pytest.approx(-0.05, rel=0.02)
+    # per logged metre, 1.25 times the true one, without the scale
+    assert odometry_curvature_from_truth(tmp_path, [1], (1.0, 1.0)) == pytest.approx(-0.04, abs=0.004)
+    with pytest.raises(ValueError, match="odometry_scale"):
+        odometry_curvature_from_truth(tmp_path, [1], (0.8, 0.0))
+    with pytest.raises(ValueError, match="robots"):
+        odometry_curvature_from_truth(tmp_path, [], scale)
+    np.savetxt(tmp_path / "Robot1_Odometry.dat", np.column_stack([t, 0 * speed, 0 * turn])[::5])  # standing
+    with pytest.raises(ValueError, match="too little motion"):
+        odometry_curvature_from_truth(tmp_path, [1], scale)
+
+
 def test_utias_errors(utias_excerpt):
     with pytest.raises(FileNotFoundError, match="Robot3_Odometry"):
         load_utias(utias_excerpt, 3)
@@ -153,6 +193,19 @@ def test_utias_odometry_over_reports_the_motion():
     for robot in range(1, 6):
         v_scale, w_scale = odometry_scale_from_truth(UTIAS_REAL, [k for k in range(1, 6) if k != robot])
         assert 0.92 < v_scale < 0.95 and 0.93 < w_scale < 0.96
+
+
+@needs_real
+def test_utias_odometry_turns_right_per_metre():
+    """After the scale, Dataset 6's robots turn 0.03-0.05 rad per metre driven more to the right than
+    their odometry says, on every four robots of five (the curvature that ``bench_utias.py
+    --odometry-curvature held-out`` applies to the fifth)."""
+    from slam_env.datasets import odometry_curvature_from_truth, odometry_scale_from_truth
+
+    for robot in range(1, 6):
+        others = [k for k in range(1, 6) if k != robot]
+        curvature = odometry_curvature_from_truth(UTIAS_REAL, others, odometry_scale_from_truth(UTIAS_REAL, others))
+        assert -0.05 < curvature < -0.03
 
 
 @pytest.mark.skipif(not VICTORIA_REAL.exists(), reason="shared/data is not beside the repository")

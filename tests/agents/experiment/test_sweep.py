@@ -316,6 +316,8 @@ def test_dataset_noise_sets_the_given_fields_over_the_datasets_own(utias_excerpt
         ({"datasets": [{"dataset": "utias", "path": ".", "robots": [6]}]}, "robots \\[6\\] do not exist"),
         ({"datasets": [{"dataset": "utias", "path": ".", "odometry_scale": 0.9}]}, "odometry_scale must be two"),
         ({"datasets": [{"dataset": "utias", "path": ".", "odometry_scale": [True, 1.0]}]}, "odometry_scale must be"),
+        ({"datasets": [{"dataset": "utias", "path": ".", "odometry_curvature": [0.1]}]}, "odometry_curvature must"),
+        ({"datasets": [{"dataset": "utias", "path": ".", "odometry_curvature": True}]}, "odometry_curvature must"),
         ({"datasets": ["victoria:."], "association": ["known"]}, "victoria has no landmark ids"),
         ({"datasets": ["utias:."], "dataset_noise": ["low"]}, "presets describe the simulator"),
         ({"datasets": ["utias:."], "dataset_noise": ["sigma_q=1"]}, "unknown field"),
@@ -348,6 +350,13 @@ def test_dataset_options_enter_the_identity_only_when_given(utias_excerpt):
         "utias", str(utias_excerpt), (1, 2, 3, 4, 5), odometry_scale=(0.5, 2.0)
     )
     assert from_table.to_mapping()["datasets"][0]["odometry_scale"] == [0.5, 2.0]
+    curved = DatasetLogs("utias", str(utias_excerpt), odometry_curvature=-0.4)
+    assert curved.identity()["odometry_curvature"] == -0.4 and "odometry_curvature" not in scaled.identity()
+    np.testing.assert_allclose(curved.load("utias", 1).odometry[0], [0.5, 0.1 - 0.4 * 0.5])
+    curved_table = SweepSpec.from_mapping({"plans": ["fastslam2"], "datasets": [
+        {"dataset": "utias", "path": str(utias_excerpt), "odometry_curvature": -0.4}]})  # fmt: skip
+    assert curved_table.datasets[0].odometry_curvature == -0.4
+    assert curved_table.to_mapping()["datasets"][0]["odometry_curvature"] == -0.4
     assert SweepSpec(plans=("fastslam2",)).identity().keys() == SweepSpec(plans=("LLLL",)).identity().keys()
     with_data = SweepSpec(plans=("fastslam2",), datasets=(f"utias:{utias_excerpt}",))
     shorter = SweepSpec(plans=("fastslam2",), datasets=({"dataset": "utias", "path": str(utias_excerpt),
