@@ -101,3 +101,27 @@ def test_every_landmark_ospa_counts_what_the_report_thresholds_leave_out(utias_e
     assert agent.association.report_detection_share == 0.5  # the thresholds are put back
     known = agents.for_log("fastslam2", log, n_particles=5, seed=1, association="known")
     assert every_landmark_ospa(known, log, agents.replay(known, log)) is None
+
+
+def test_association_audit_counts_which_landmark_each_update_went_to(paper41_log):
+    """On paper41 at low noise every ML update goes to the landmark that the slot has always had (share 0,
+    purity 1), and the audit leaves the run as it was. With landmarks 0 and 1 relabelled as each other on
+    every other scan, half of their updates count as another member's: about half their share of the
+    measurements."""
+    from audit_association import audit_run
+
+    from agents.experiment.plugins import resolve_agent
+    from agents.replay import replay
+
+    clean = audit_run(paper41_log, "fastslam2", 1, {}, particles=20)
+    plain = replay(resolve_agent("fastslam2")(paper41_log, 20, 1, "ml", {}), paper41_log).metrics()
+    assert clean["ate_m"] == plain["ate_m"]
+    assert clean["other_member_share"] == 0.0 and clean["best_particle_purity"] == 1.0
+    ids = paper41_log.scan_true_ids
+    odd = np.repeat(np.arange(paper41_log.n_scans), np.diff(paper41_log.scan_offsets)) % 2 == 1
+    swapped = np.where(odd & (ids == 0), 1, np.where(odd & (ids == 1), 0, ids))
+    relabelled = audit_run(dataclasses.replace(paper41_log, scan_true_ids=swapped), "fastslam2", 1, {}, particles=20)
+    half_their_share = 0.5 * np.mean((ids == 0) | (ids == 1))
+    assert relabelled["ate_m"] == plain["ate_m"]  # the filter never sees the true ids
+    assert 0.5 * half_their_share < relabelled["other_member_share"] < 1.5 * half_their_share
+    assert relabelled["best_particle_purity"] < 1.0
