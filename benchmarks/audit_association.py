@@ -76,6 +76,7 @@ class AssociationAudit:
         ps.take, ps.ensure_capacity = take_counts, grow_counts
 
     def record(self, decision: Any, true_id: int) -> None:
+        """Tally one measurement's decision (of landmark ``true_id``) for every particle, by its weight."""
         ps, weights = self.ps, self.ps.weights()
         counts = ps.true_id_counts
         rows = decision.rows[UPDATE]
@@ -94,14 +95,18 @@ class AssociationAudit:
             self.new_while_held += weights[rows][held].sum()
 
     def summary(self) -> dict[str, Any]:
+        """The module docstring's three shares (None where nothing was counted) and the best particle's slots,
+        each a mapping of true id to updates."""
+        if self.ps is None:
+            raise ValueError("the audit saw no scan: replay the agent over a log with measurements first")
         ps = self.ps
         best = int(np.argmax(ps.log_weights))
         counts = ps.true_id_counts[best][ps.exists[best]]
         counts = counts[counts.sum(axis=1) > 0]
         return {
-            "other_member_share": self.other_member / self.updates if self.updates else float("nan"),
-            "new_while_held_share": self.new_while_held / self.new if self.new else float("nan"),
-            "best_particle_purity": float(counts.max(axis=1).sum() / counts.sum()) if counts.size else float("nan"),
+            "other_member_share": float(self.other_member / self.updates) if self.updates else None,
+            "new_while_held_share": float(self.new_while_held / self.new) if self.new else None,
+            "best_particle_purity": float(counts.max(axis=1).sum() / counts.sum()) if counts.size else None,
             "best_particle_slots": [{int(i): int(c) for i, c in enumerate(row) if c} for row in counts],
         }
 
@@ -135,7 +140,12 @@ def audit_run(log: EpisodeLog, estimator: str, seed: int, options: dict, particl
             "landmarks": int(metrics["landmarks"]), **audit.summary()}  # fmt: skip
 
 
+def _share(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
 def main() -> None:
+    """The command line (the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--path", type=Path, default=DEFAULT_PATH)
     parser.add_argument("--robots", nargs="+", type=int, default=[1, 2, 3, 4, 5])
@@ -163,8 +173,8 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r['estimator']} | {r['robot']} | {r['seed']} | {r['ate_m']:.3f} | {r['map_ospa_m']:.3f} | "
-              f"{r['landmarks']} | {r['other_member_share']:.3f} | {r['new_while_held_share']:.3f} | "
-              f"{r['best_particle_purity']:.3f} |")  # fmt: skip
+              f"{r['landmarks']} | {_share(r['other_member_share'])} | {_share(r['new_while_held_share'])} | "
+              f"{_share(r['best_particle_purity'])} |")  # fmt: skip
     for r in rows:
         if r["robot"] == args.slots:
             print(f"\n{r['estimator']}, robot {r['robot']}, seed {r['seed']}: the best particle's slots (id: updates)")

@@ -125,3 +125,8 @@ def test_association_audit_counts_which_landmark_each_update_went_to(paper41_log
     assert relabelled["ate_m"] == plain["ate_m"]  # the filter never sees the true ids
     assert 0.5 * half_their_share < relabelled["other_member_share"] < 1.5 * half_their_share
     assert relabelled["best_particle_purity"] < 1.0
+    from audit_association import AssociationAudit
+
+    unused = AssociationAudit(paper41_log, resolve_agent("fastslam2")(paper41_log, 20, 1, "ml", {}).association)
+    with pytest.raises(ValueError, match="saw no scan"):
+        unused.summary()
