@@ -31,7 +31,8 @@ The script also prints each robot's detection probability: the share of the scan
 landmark that the true pose puts in the camera's view (the existence counters' 95% margin) is
 detected; and the share of the measurements whose nearest landmark, with the true pose and map and
 the filters' R (``--log-noise`` changes it), is not their own: what per-measurement association gets
-wrong even with the path and the map given.
+wrong even with the path and the map given. ``--range-residuals`` prints, instead of running the
+filters, the residuals against the truth and the detection probability per bin of the true range.
 """
 
 from __future__ import annotations
@@ -68,9 +69,9 @@ ESTIMATORS = ("deadreckoning", "fastslam2", "ufastslam", "hybrid")
 ASSOCIATIONS = ("known", "ml")
 
 
-def detection_probability(log: Any) -> float:
-    """The share of (scan, landmark) pairs with the landmark in view from the true pose (as the existence
-    counters judge it) that detect it."""
+def _in_view_and_detected(log: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Over the scans with a true pose, (S, M) masks of the landmarks that the true pose puts in the camera's
+    view (the existence counters' 95% margin) and of those detected, and their true ranges [m]."""
     pose = log.true_poses[log.scan_steps]
     ok = np.isfinite(pose).all(axis=1)
     model = RangeBearingModel()
@@ -81,7 +82,35 @@ def detection_probability(log: Any) -> float:
     scan = np.repeat(np.arange(log.n_scans), np.diff(log.scan_offsets))
     known = log.scan_true_ids >= 0
     detected[scan[known], log.scan_true_ids[known]] = True
-    return float((detected & in_view)[ok].sum() / in_view[ok].sum())
+    return in_view[ok], (detected & in_view)[ok], z[..., 0][ok]
+
+
+def detection_probability(log: Any) -> float:
+    """The share of (scan, landmark) pairs with the landmark in view from the true pose (as the existence
+    counters judge it) that detect it."""
+    in_view, detected, _ = _in_view_and_detected(log)
+    return float(detected.sum() / in_view.sum())
+
+
+DETECTION_BINS_M = (2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 9.0)
+
+
+def detection_by_range(path: Path, robots: tuple[int, ...] = (1, 2, 3, 4, 5)) -> str:
+    """``--range-residuals``, second table: :func:`detection_probability` pooled over ``robots`` per bin of the
+    true range (bins without a pair in view are left out), beside p / (1 - p): the ``miss_penalty`` at which
+    a real landmark's existence counter neither grows nor falls on average at that range."""
+    pairs = [_in_view_and_detected(load_utias(path, robot)) for robot in robots]
+    detected = np.concatenate([found[in_view] for in_view, found, _ in pairs])  # over the pairs in view
+    ranges = np.concatenate([r[in_view] for in_view, _, r in pairs])
+    lines = ["| true range [m] | in view | detected | break-even miss_penalty |", "|---|---:|---:|---:|"]
+    for lo, hi in zip((0.0, *DETECTION_BINS_M[:-1]), DETECTION_BINS_M, strict=True):
+        sel = (ranges >= lo) & (ranges < hi)
+        if not sel.any():
+            continue
+        share = float(detected[sel].mean())
+        odds = f"{share / (1.0 - share):.2f}" if share < 1 else "inf"
+        lines.append(f"| {lo:g}-{hi:g} | {int(sel.sum())} | {share:.3f} | {odds} |")
+    return "\n".join(lines)
 
 
 def nearest_landmark_error(log: Any) -> tuple[float, int]:
@@ -318,7 +347,8 @@ if __name__ == "__main__":
     parser.add_argument("--merge-clusters", type=float, default=0.0, metavar="D",
                         help="diagnostic: one id per cluster of landmarks within D m (known association)")  # fmt: skip
     parser.add_argument("--range-residuals", action="store_true",
-                        help="print the measurements' residuals per range bin (with the truth) and stop")  # fmt: skip
+                        help="print the measurements' residuals and the detection probability per range bin "
+                        "(with the truth) and stop")  # fmt: skip
     parser.add_argument("--odometry-scale", nargs="+", default=["1", "1"], metavar="V W",
                         help="factors on the logged speed and turn rate, or held-out: each robot's from the "
                         "motion capture of the other four (default 1 1)")  # fmt: skip
@@ -330,6 +360,8 @@ if __name__ == "__main__":
     args = parser.parse_args()
     if args.range_residuals:
         print(range_residuals(args.path))
+        print()
+        print(detection_by_range(args.path))
         raise SystemExit(0)
     options = dict(parse_option(text) for text in args.option)
     if args.backend:

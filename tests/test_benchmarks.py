@@ -70,6 +70,17 @@ def test_range_residuals_bin_each_measurement_by_its_true_range(utias_excerpt):
     assert len(range_residuals(utias_excerpt, robots=(1,), min_count=2).splitlines()) == 2  # the header only
 
 
+def test_detection_by_range_counts_pairs_in_view_by_their_true_range(utias_excerpt):
+    """In the excerpt the true pose puts landmark 1 in the camera's view in both scans, 1.9 and 1.7 m away,
+    and it is detected in the second; landmark 0 is detected in the first but lies outside the view (1.06
+    rad off the heading, half the field of view is 0.58 rad), so it is neither in view nor counted."""
+    from bench_utias import detection_by_range, detection_probability
+
+    assert detection_probability(load_utias(utias_excerpt, 1)) == 0.5
+    rows = detection_by_range(utias_excerpt, robots=(1,)).splitlines()
+    assert rows[2:] == ["| 0-2 | 2 | 0.500 | 1.00 |"]  # one detection of two chances: break-even at a penalty of 1
+
+
 def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):
     from bench_long_runs import one_seed
 
