@@ -13,7 +13,7 @@ Each scenario seed is therefore run with ``--repeats`` filter seeds, and the
 ratio of the ML and known means is reported with the standard error of the
 paired per-run differences.
 
-Run: ``python benchmarks/bench_association.py [--seeds 10] [--repeats 5] [--jobs 2]``;
+Run: ``python benchmarks/bench_association.py [--seeds 10] [--first-seed 0] [--repeats 5] [--jobs 2]``;
 writes benchmarks/results/local/association.json. tests/agents/test_association.py
 bounds three of these runs by the figures measured here.
 """
@@ -24,6 +24,7 @@ import argparse
 import dataclasses
 import json
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
 from _results import save_result
@@ -39,6 +40,24 @@ def spurious_landmarks(estimated: np.ndarray, true: np.ndarray, radius: float = 
         return 0
     d = np.linalg.norm(estimated[:, None] - true[None], axis=-1).min(axis=1)
     return int(np.sum(d > radius))
+
+
+#: the per-run figures the summary averages
+SUMMARY_KEYS = ("position_error_mean", "landmark_error_final", "landmarks", "spurious", "spurious_every_landmark",
+                "ospa", "wall_time_s")  # fmt: skip
+
+
+def every_landmark(est: Any) -> np.ndarray:
+    """The most probable particle's landmarks with what ``report_after`` leaves out of the map estimate
+    counted in (every landmark it holds; the estimate itself for known association)."""
+    association = est.association
+    if not hasattr(association, "report_after"):
+        return est.estimate().landmark_means
+    kept, association.report_after = association.report_after, 0
+    try:
+        return est.estimate().landmark_means
+    finally:
+        association.report_after = kept
 
 
 def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict:
@@ -59,6 +78,7 @@ def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict
             "landmark_error_final": matched_landmark_error(final, log.true_landmarks),
             "landmarks": result.landmark_count,
             "spurious": spurious_landmarks(final, log.true_landmarks),
+            "spurious_every_landmark": spurious_landmarks(every_landmark(est), log.true_landmarks),
             "ospa": result.map_ospa,
             "wall_time_s": result.wall_time_s,
             "diverged": bool(result.diagnostics.get("diverged", False)),
@@ -81,23 +101,33 @@ def paired_ratio(rows: list[dict], label: str, key: str) -> dict:
 
 
 def main(
-    seeds: int = 10, repeats: int = 5, jobs: int = 2, ml_options: dict | None = None, name: str = "association"
+    seeds: int = 10,
+    repeats: int = 5,
+    jobs: int = 2,
+    ml_options: dict | None = None,
+    name: str = "association",
+    first_seed: int = 0,
 ) -> dict:
-    jobs_list = [(seed, repeat, ml_options or {}) for repeat in range(repeats) for seed in range(seeds)]
+    scenario_seeds = range(first_seed, first_seed + seeds)
+    jobs_list = [(seed, repeat, ml_options or {}) for repeat in range(repeats) for seed in scenario_seeds]
     with ProcessPoolExecutor(jobs) as pool:
         rows = list(pool.map(_run, jobs_list))
     summary: dict = {}
     for label in ("known", "ml", "ml_clutter"):
-        summary[label] = {
-            key: float(np.mean([r[label][key] for r in rows]))
-            for key in ("position_error_mean", "landmark_error_final", "landmarks", "spurious", "ospa", "wall_time_s")
-        }
+        summary[label] = {key: float(np.mean([r[label][key] for r in rows])) for key in SUMMARY_KEYS}
         summary[label]["spurious_max"] = int(max(r[label]["spurious"] for r in rows))
         if label != "known":
             summary[label]["against_known"] = {
                 key: paired_ratio(rows, label, key) for key in ("position_error_mean", "landmark_error_final")
             }
-    record = {"seeds": seeds, "repeats": repeats, "ml_options": ml_options or {}, "summary": summary, "runs": rows}
+    record = {
+        "seeds": seeds,
+        "first_seed": first_seed,
+        "repeats": repeats,
+        "ml_options": ml_options or {},
+        "summary": summary,
+        "runs": rows,
+    }
     save_result(name, record, indent=1)
     return summary
 
@@ -105,9 +135,10 @@ def main(
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--first-seed", type=int, default=0, help="the first scenario seed (0)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--ml-options", type=json.loads, default={}, help="ML estimators' options as JSON")
     parser.add_argument("--name", default="association", help="results file name (association)")
     args = parser.parse_args()
-    print(json.dumps(main(args.seeds, args.repeats, args.jobs, args.ml_options, args.name), indent=1))
+    print(json.dumps(main(args.seeds, args.repeats, args.jobs, args.ml_options, args.name, args.first_seed), indent=1))

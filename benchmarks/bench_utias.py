@@ -199,27 +199,52 @@ def every_landmark_ospa(agent: Any, log: Any, result: Any) -> float | None:
     """The map OSPA (cutoff 5 m, after the run's alignment) with every landmark the most probable particle
     holds: what ``report_after`` and ``report_detection_share`` leave out of the map estimate counted in
     (None for an estimator without ML or JCBB association's map)."""
+    scored = reported_map_ospa(agent, log, result, 0, 0.0)
+    return None if scored is None else scored[0]
+
+
+def reported_map_ospa(
+    agent: Any, log: Any, result: Any, report_after: int, report_detection_share: float | None = None
+) -> tuple[float, int] | None:
+    """The map OSPA (cutoff 5 m, after the run's alignment) and the landmark count of the map estimate as
+    ``report_after`` and ``report_detection_share`` (None: the agent's own) would report it; it changes
+    what is reported, not the run (None for an estimator without ML or JCBB association's map)."""
     association = getattr(agent, "association", None)
     if not hasattr(association, "report_detection_share") or not result.alignment:
         return None
     kept = association.report_after, association.report_detection_share
-    association.report_after, association.report_detection_share = 0, 0.0
+    association.report_after = report_after
+    if report_detection_share is not None:
+        association.report_detection_share = report_detection_share
     try:
         means = agent.estimate().landmark_means
     finally:
         association.report_after, association.report_detection_share = kept
     angle = result.alignment["rotation_rad"]
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
-    return ospa(means @ rotation.T + np.asarray(result.alignment["shift_m"]), log.true_landmarks)
+    return ospa(means @ rotation.T + np.asarray(result.alignment["shift_m"]), log.true_landmarks), len(means)
 
 
 def one_robot(
     task: tuple[
-        str, int, dict, tuple[str, ...], tuple[str, ...], dict, tuple[int, ...], bool, int, float, float, Any, Any
+        str,
+        int,
+        dict,
+        tuple[str, ...],
+        tuple[str, ...],
+        dict,
+        tuple[int, ...],
+        bool,
+        int,
+        float,
+        float,
+        Any,
+        Any,
+        tuple[int, ...],
     ],
 ) -> list[dict]:
     (path, robot, options, associations, estimators, noise, seeds, true_path, particles, max_range, merge, scale,
-     curvature) = task  # fmt: skip
+     curvature, report_thresholds) = task  # fmt: skip
     others = [k for k in range(1, 6) if k != robot]
     if scale == "held-out":
         scale = odometry_scale_from_truth(path, others)
@@ -245,6 +270,7 @@ def one_robot(
                     pin_to_truth(agent, log)
                 result = replay(agent, log)
                 m = result.metrics()
+                by_threshold = {str(n): reported_map_ospa(agent, log, result, n) for n in report_thresholds}
                 rows.append(
                     {
                         "robot": robot,
@@ -270,6 +296,7 @@ def one_robot(
                         "odometry_scale": [float(x) for x in scale],
                         "odometry_curvature_rad_per_m": float(curvature),
                     }
+                    | ({"map_ospa_by_report_after": by_threshold} if report_thresholds else {})
                 )
     return rows
 
@@ -279,10 +306,10 @@ def main(path: Path = DEFAULT_PATH, jobs: int = 2, options: dict | None = None, 
          noise: dict | None = None, seeds: tuple[int, ...] = (1,), true_path: bool = False,
          particles: int = 100, max_range: float = UTIAS_SENSOR.max_range,
          merge_clusters: float = 0.0, odometry_scale: Any = (1.0, 1.0),
-         odometry_curvature: Any = 0.0) -> list[dict]:  # fmt: skip
+         odometry_curvature: Any = 0.0, report_thresholds: tuple[int, ...] = ()) -> list[dict]:  # fmt: skip
     common = (dict(options or {}), associations, estimators, dict(noise or {}), seeds, true_path, particles)
-    tasks = [(str(path), k, *common, max_range, merge_clusters, odometry_scale, odometry_curvature)
-             for k in range(1, 6)]  # fmt: skip
+    tasks = [(str(path), k, *common, max_range, merge_clusters, odometry_scale, odometry_curvature,
+              tuple(report_thresholds)) for k in range(1, 6)]  # fmt: skip
     with ProcessPoolExecutor(jobs) as pool:
         rows = [r for part in pool.map(one_robot, tasks) for r in part]
     save_result(name, rows, indent=1)
@@ -355,6 +382,9 @@ if __name__ == "__main__":
     parser.add_argument("--odometry-curvature", default="0", metavar="K",
                         help="a curvature bias [rad/m] added to the turn rate per metre driven, or held-out: "
                         "each robot's from the other four, under its scale (default 0)")  # fmt: skip
+    parser.add_argument("--report-thresholds", nargs="+", type=int, default=[], metavar="N",
+                        help="also score each ML map as report_after=N would report it (the same runs), "
+                        "in map_ospa_by_report_after: [OSPA, landmarks]")  # fmt: skip
     parser.add_argument("--max-range", type=float, default=UTIAS_SENSOR.max_range,
                         help="drop measurements beyond this range [m] (default 9: keeps all)")  # fmt: skip
     args = parser.parse_args()
@@ -384,5 +414,5 @@ if __name__ == "__main__":
             parser.error(f"--odometry-curvature: a finite curvature [rad/m] or held-out, got {args.odometry_curvature}")
     rows = main(args.path, args.jobs, options, args.name, tuple(args.associations), tuple(args.estimators), noise,
                 tuple(args.seeds), args.true_path, args.particles, args.max_range, args.merge_clusters,
-                odometry_scale, odometry_curvature)  # fmt: skip
+                odometry_scale, odometry_curvature, tuple(args.report_thresholds))  # fmt: skip
     print(table(rows))

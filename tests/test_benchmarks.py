@@ -114,6 +114,38 @@ def test_every_landmark_ospa_counts_what_the_report_thresholds_leave_out(utias_e
     assert every_landmark_ospa(known, log, agents.replay(known, log)) is None
 
 
+def test_reported_map_ospa_scores_the_map_as_another_threshold_would_report_it(utias_excerpt):
+    from bench_utias import every_landmark_ospa, reported_map_ospa
+
+    log = load_utias(utias_excerpt, 1)
+    agent = agents.for_log("fastslam2", log, n_particles=5, seed=1, association="ml")
+    result = agents.replay(agent, log)
+    held = agent.estimate().landmark_means.shape[0]
+    assert held >= 1 and agent.association.report_after == 0  # UTIAS's own setting
+    assert reported_map_ospa(agent, log, result, 0) == (pytest.approx(result.aligned_map_ospa_m), held)
+    assert reported_map_ospa(agent, log, result, 0, 0.0)[0] == pytest.approx(every_landmark_ospa(agent, log, result))
+    # a threshold no counter reaches leaves the map empty: every true landmark costs the 5 m cutoff
+    assert reported_map_ospa(agent, log, result, 10**6) == (pytest.approx(5.0), 0)
+    assert agent.association.report_after == 0 and agent.estimate().landmark_means.shape[0] == held  # put back
+
+
+def test_spurious_every_landmark_counts_what_the_confirmation_count_leaves_out(paper41_log):
+    from bench_association import every_landmark, spurious_landmarks
+
+    est = agents.make("fastslam2", paper41_log.config, n_landmarks=41, n_particles=5, seed=1, association="ml")
+    agents.replay(est, paper41_log)
+    held = every_landmark(est)
+    est.association.report_after = 10**6  # no counter reaches it: the map estimate is empty
+    assert est.estimate().landmark_means.shape[0] == 0
+    np.testing.assert_array_equal(every_landmark(est), held)
+    assert est.association.report_after == 10**6 and len(held) >= 35  # put back; nearly all 41 held
+    far = np.array([[1e4, 1e4]])
+    assert (
+        spurious_landmarks(np.vstack([held, far]), paper41_log.true_landmarks)
+        == spurious_landmarks(held, paper41_log.true_landmarks) + 1
+    )
+
+
 def test_association_audit_counts_which_landmark_each_update_went_to(paper41_log):
     """On paper41 at low noise every ML update goes to the landmark that the slot has always had (share 0,
     purity 1), and the audit leaves the run as it was. With landmarks 0 and 1 relabelled as each other on

@@ -45,6 +45,8 @@ Matrix = tuple[tuple[float, ...], ...]
 #: is not recommended: in paired runs on one machine it moved the mean ATE by -0.055 m (hybrid, seeds
 #: 1-5, SE 0.059) and by +0.055 m (UFastSLAM, seeds 11-20, SE 0.057;
 #: ``utias_ufastslam_seeds_11_20_nearest_first_numba.json`` against ``..._as_logged_numba.json``).
+#: It reports without a confirmation count (``report_after=0``): 3 raised the hybrid's mean OSPA over
+#: seeds 1-10 from 0.978 to 0.995 m, the same runs (``utias_report_after_hybrid_seeds_1_10_numba.json``).
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
     "utias": {
@@ -53,6 +55,7 @@ DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
             "keep_after": 20,
             "revisit_inflation": False,
             "report_detection_share": 0.25,
+            "report_after": 0,
         }
     },
 }
@@ -158,8 +161,13 @@ class FastSLAMSettings:
         the noise grows with the range. On UTIAS MRCLAM it made no
         difference beyond the seeds' spread (the note on :data:`DATASET_SETTINGS`).
     report_after : int
-        ML association: the map estimate reports a landmark once its existence
-        counter has reached this value (0: every landmark the particle holds).
+        ML and JCBB association: the map estimate reports a landmark once its
+        existence counter has reached this value (0: every landmark held). The
+        default, 3, is a confirmation count: a landmark that false detections
+        started and a scan has not yet expected in view counts only after two
+        more matches than misses. It changes what is reported, not the filter;
+        on the association benchmark's clutter runs the spurious landmarks fell
+        from 2.04 to 0.95 per run (``association_100_pairs.json``).
     report_detection_share : float
         ML association: the map estimate leaves out a landmark matched in fewer
         than this share of the scans that matched it or missed it in view (0:
@@ -221,7 +229,7 @@ class FastSLAMSettings:
     miss_penalty: float = 1.0
     sample_association: bool = False
     nearest_first: bool = False
-    report_after: int = 0
+    report_after: int = 3
     report_detection_share: float = 0.0
     divergence_window: int = 50
     divergence_fraction: float = 0.45

@@ -62,7 +62,7 @@ def test_a_false_detection_is_created_then_removed():
     clutter = {5: np.array([[8.0, 0.3]])}  # one false detection, 8 m ahead, in scan 5 only
     counts = []
     for scans in (5, 6, 7):  # identical histories (same seeds), cut after each scan
-        est = make_ml()
+        est = make_ml(report_after=0)  # every landmark the particle holds, the unconfirmed one included
         drive(est, scans, np.random.default_rng(7), extra=clutter)
         counts.append(len(est.estimate().landmark_ids))
     before, created, next_scan = counts
@@ -71,11 +71,11 @@ def test_a_false_detection_is_created_then_removed():
 
 
 def test_a_confirmed_landmark_survives_a_missed_detection():
-    est = make_ml()
+    est = make_ml(report_after=0)  # every landmark held (the farthest one is seen in too few scans to report)
     # landmark 0 (10 m ahead, 6 m left) is confirmed in scans 0-9, then missed in scan 10
     drive(est, 11, np.random.default_rng(7), omit={10: [0]})
     assert len(est.estimate().landmark_ids) == len(LANDMARKS)
-    est = make_ml()
+    est = make_ml(report_after=0)
     drive(est, 12, np.random.default_rng(7), omit={10: [0], 11: [0]})
     # missed twice in view after many confirmations: still there (the counter is high)
     assert len(est.estimate().landmark_ids) == len(LANDMARKS)
@@ -308,7 +308,7 @@ def test_bad_association_options(kwargs, culprit):
 # largest path and map errors, the tighter of now (ml: 1.57 m, 2.04 m; with clutter: 2.17 m, 2.69 m)
 # and before revisit_inflation (ml: 1.94 m, 2.30 m; with clutter: 1.49 m, 1.46 m), so that the new
 # default loosens no bound. These three seeds leave at most 1 spurious landmark; over the 50 runs,
-# those whose map partly diverged keep up to 15 (ml) and 24 (clutter).
+# those whose map partly diverged keep up to 15 (ml) and 21 (clutter; 24 before the confirmation count).
 ML_BOUNDS = {"ml": (2.4, 3.1, 3), "ml_clutter": (2.2, 2.2, 3)}
 
 
@@ -422,7 +422,17 @@ def test_report_after_leaves_unconfirmed_landmarks_out_of_the_map():
     ps = _planted(est, [[10.0, 0.0], [0.0, 10.0]], [np.eye(2) * 0.01] * 2, [20, 20])
     ps.existence[:, 0], ps.existence[:, 1] = 5, 1
     assert len(est.estimate().landmark_ids) == 1
-    assert len(make_ml(n=4).association.map_estimate(ps, ps.weights())[0]) == 2  # report_after=0: all
+    assert len(make_ml(n=4, report_after=0).association.map_estimate(ps, ps.weights())[0]) == 2  # 0: all
+
+
+def test_the_default_report_is_a_confirmation_count_of_three():
+    """A landmark started by a false detection and matched once more (counter 2) stays out of the map
+    estimate by default; one matched twice more (3) is reported."""
+    est = make_ml(n=4)
+    assert est.settings.report_after == 3
+    _planted(est, [[10.0, 0.0], [0.0, 10.0], [5.0, 5.0]], [np.eye(2) * 0.01] * 3, [3, 2, 1])
+    means = est.estimate().landmark_means
+    np.testing.assert_allclose(means, [[10.0, 0.0]], atol=1e-9)
 
 
 @pytest.mark.slow

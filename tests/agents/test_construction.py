@@ -47,6 +47,8 @@ def test_every_route_gives_the_same_settings(logs, which, name):
     assert reference.sample_association == (which == "utias")
     # revisit_inflation: on by default, off for both real logs under ML association (JCBB and known ignore it)
     assert reference.revisit_inflation == expected.get("revisit_inflation", True)
+    # the confirmation count: 3 by default and on Victoria Park, 0 for UTIAS under ML association
+    assert reference.report_after == (0 if which == "utias" else 3)
 
 
 def test_dataset_recommendations_depend_on_the_association(logs):
