@@ -45,8 +45,8 @@ Matrix = tuple[tuple[float, ...], ...]
 #: is not recommended: in paired runs on one machine it moved the mean ATE by -0.055 m (hybrid, seeds
 #: 1-5, SE 0.059) and by +0.055 m (UFastSLAM, seeds 11-20, SE 0.057;
 #: ``utias_ufastslam_seeds_11_20_nearest_first_numba.json`` against ``..._as_logged_numba.json``).
-#: It reports without a confirmation count (``report_after=0``): 3 raised the hybrid's mean OSPA over
-#: seeds 1-10 from 0.978 to 0.995 m, the same runs (``utias_report_after_hybrid_seeds_1_10_numba.json``).
+#: UTIAS's map reports without a confirmation count (``report_after=0``): 3 raised the hybrid's mean OSPA
+#: over seeds 1-10 from 0.978 to 0.995 m (SE 0.022; ``utias_report_after_hybrid_seeds_1_10_numba.json``).
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
     "utias": {
