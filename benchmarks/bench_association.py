@@ -27,6 +27,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
+from _maps import landmarks_as_reported
 from _results import save_result
 
 import agents
@@ -48,16 +49,11 @@ SUMMARY_KEYS = ("position_error_mean", "landmark_error_final", "landmarks", "spu
 
 
 def every_landmark(est: Any) -> np.ndarray:
-    """The most probable particle's landmarks with what ``report_after`` leaves out of the map estimate
-    counted in (every landmark it holds; the estimate itself for known association)."""
-    association = est.association
-    if not hasattr(association, "report_after"):
-        return est.estimate().landmark_means
-    kept, association.report_after = association.report_after, 0
-    try:
-        return est.estimate().landmark_means
-    finally:
-        association.report_after = kept
+    """The most probable particle's landmarks with what ``report_after`` and ``report_detection_share``
+    leave out of the map estimate counted in (every landmark it holds; the estimate itself for known
+    association)."""
+    held = landmarks_as_reported(est, 0, 0.0)
+    return est.estimate().landmark_means if held is None else held
 
 
 def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict:

@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _maps import landmarks_as_reported
 from _results import save_result
 
 from agents.experiment.options import parse_option
@@ -209,17 +210,9 @@ def reported_map_ospa(
     """The map OSPA (cutoff 5 m, after the run's alignment) and the landmark count of the map estimate as
     ``report_after`` and ``report_detection_share`` (None: the agent's own) would report it; it changes
     what is reported, not the run (None for an estimator without ML or JCBB association's map)."""
-    association = getattr(agent, "association", None)
-    if not hasattr(association, "report_detection_share") or not result.alignment:
+    means = landmarks_as_reported(agent, report_after, report_detection_share)
+    if means is None or not result.alignment:
         return None
-    kept = association.report_after, association.report_detection_share
-    association.report_after = report_after
-    if report_detection_share is not None:
-        association.report_detection_share = report_detection_share
-    try:
-        means = agent.estimate().landmark_means
-    finally:
-        association.report_after, association.report_detection_share = kept
     angle = result.alignment["rotation_rad"]
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     return ospa(means @ rotation.T + np.asarray(result.alignment["shift_m"]), log.true_landmarks), len(means)
