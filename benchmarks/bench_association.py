@@ -3,7 +3,7 @@
 For each scenario seed the env hides the ids (and shuffles each scan); the
 known-association run gets the true ids of the same shuffled log, so the two are
 paired. A third run adds clutter at one false detection per scan. Hybrid, 100
-particles, low noise.
+particles, low noise (``--noise high``: paper41's high noise).
 
 One filter run per scenario seed is not enough to compare the two: the runs'
 random streams part at the first measurement that ML association treats
@@ -13,7 +13,8 @@ Each scenario seed is therefore run with ``--repeats`` filter seeds, and the
 ratio of the ML and known means is reported with the standard error of the
 paired per-run differences.
 
-Run: ``python benchmarks/bench_association.py [--seeds 10] [--first-seed 0] [--repeats 5] [--jobs 2]``;
+Run: ``python benchmarks/bench_association.py [--seeds 10] [--first-seed 0] [--repeats 5] [--jobs 2]
+[--noise low|high]``;
 writes benchmarks/results/local/association.json. tests/agents/test_association.py
 bounds three of these runs by the figures measured here.
 """
@@ -56,12 +57,12 @@ def every_landmark(est: Any) -> np.ndarray:
     return est.estimate().landmark_means if held is None else held
 
 
-def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict:
-    """The three paired runs of scenario ``seed`` with filter seed 1000 + 1000 * repeat + seed;
+def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None, noise: str = "low") -> dict:
+    """The three paired runs of scenario ``seed`` at ``noise`` with filter seed 1000 + 1000 * repeat + seed;
     ``ml_options`` go to the two ML estimators."""
-    hidden = slam_env.simulate("paper41", "low", seed=seed, hide_ids=True)
+    hidden = slam_env.simulate("paper41", noise, seed=seed, hide_ids=True)
     oracle = dataclasses.replace(hidden, scan_ids=hidden.scan_true_ids.copy())
-    cluttered = slam_env.simulate("paper41", "low", seed=seed, hide_ids=True, sensor={"clutter_rate": 1.0})
+    cluttered = slam_env.simulate("paper41", noise, seed=seed, hide_ids=True, sensor={"clutter_rate": 1.0})
     filter_seed = 1000 + 1000 * repeat + seed
     row: dict = {"seed": seed, "repeat": repeat}
     for label, log, association in (("known", oracle, "known"), ("ml", hidden, "ml"), ("ml_clutter", cluttered, "ml")):
@@ -83,7 +84,7 @@ def one_seed(seed: int, repeat: int = 0, ml_options: dict | None = None) -> dict
     return row
 
 
-def _run(job: tuple[int, int, dict]) -> dict:
+def _run(job: tuple[int, int, dict, str]) -> dict:
     return one_seed(*job)
 
 
@@ -103,9 +104,10 @@ def main(
     ml_options: dict | None = None,
     name: str = "association",
     first_seed: int = 0,
+    noise: str = "low",
 ) -> dict:
     scenario_seeds = range(first_seed, first_seed + seeds)
-    jobs_list = [(seed, repeat, ml_options or {}) for repeat in range(repeats) for seed in scenario_seeds]
+    jobs_list = [(seed, repeat, ml_options or {}, noise) for repeat in range(repeats) for seed in scenario_seeds]
     with ProcessPoolExecutor(jobs) as pool:
         rows = list(pool.map(_run, jobs_list))
     summary: dict = {}
@@ -119,6 +121,7 @@ def main(
     record = {
         "seeds": seeds,
         "first_seed": first_seed,
+        "noise": noise,
         "repeats": repeats,
         "ml_options": ml_options or {},
         "summary": summary,
@@ -136,5 +139,7 @@ if __name__ == "__main__":
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--ml-options", type=json.loads, default={}, help="ML estimators' options as JSON")
     parser.add_argument("--name", default="association", help="results file name (association)")
+    parser.add_argument("--noise", choices=["low", "high"], default="low", help="paper41's noise level (low)")
     args = parser.parse_args()
-    print(json.dumps(main(args.seeds, args.repeats, args.jobs, args.ml_options, args.name, args.first_seed), indent=1))
+    summary = main(args.seeds, args.repeats, args.jobs, args.ml_options, args.name, args.first_seed, args.noise)
+    print(json.dumps(summary, indent=1))

@@ -10,7 +10,7 @@ matter to ML); ``--option association=jcbb`` runs the estimated-association run
 (the results' ``"ml"`` entries) with JCBB instead of ML.
 
 Run: ``python benchmarks/bench_long_runs.py [--loops 10] [--seeds 0 1 2 3 4] [--particles 100] [--jobs 2]
-[--option gate_new=40 ...] [--name long_runs]``; writes benchmarks/results/local/<name>.json.
+[--option gate_new=40 ...] [--first-filter-seed 1000] [--name long_runs]``; writes benchmarks/results/local/<name>.json.
 """
 
 from __future__ import annotations
@@ -29,19 +29,21 @@ import slam_env
 from agents.experiment.options import parse_option
 
 
-def one_seed(task: tuple[int, int, int, dict]) -> dict:
-    seed, loops, particles, options = task
+def one_seed(task: tuple[int, int, int, dict, int]) -> dict:
+    """Scenario ``seed``'s known and estimated-association runs, both with filter seed ``first_filter_seed`` +
+    ``seed``; ``task`` = (seed, loops, particles, options, first_filter_seed)."""
+    seed, loops, particles, options, first_filter_seed = task
     options = dict(options)
     estimated = options.pop("association", "ml")  # the known run keeps the true ids
     hidden = slam_env.simulate("paper41", "high", seed=seed, loops=loops, hide_ids=True)
     known = dataclasses.replace(hidden, scan_ids=hidden.scan_true_ids.copy())
-    out: dict = {"seed": seed, "association": estimated}
+    out: dict = {"seed": seed, "filter_seed": first_filter_seed + seed, "association": estimated}
     lap_ends = [(lap + 1) * (hidden.n_steps // loops) - 1 for lap in range(loops)]
     for name, log, association in (("known", known, "known"), ("ml", hidden, estimated)):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             est = agents.for_log(
-                "hybrid", log, n_particles=particles, seed=1000 + seed, association=association, **options
+                "hybrid", log, n_particles=particles, seed=first_filter_seed + seed, association=association, **options
             )
             result = agents.replay(est, log)
         out[name] = {
@@ -58,11 +60,14 @@ def one_seed(task: tuple[int, int, int, dict]) -> dict:
     return out
 
 
-def main(seeds: list[int], loops: int, particles: int, jobs: int, options: dict | None = None) -> dict:
+def main(seeds: list[int], loops: int, particles: int, jobs: int, options: dict | None = None,
+         first_filter_seed: int = 1000) -> dict:  # fmt: skip
     with ProcessPoolExecutor(jobs) as pool:
-        runs = list(pool.map(one_seed, [(s, loops, particles, dict(options or {})) for s in seeds]))
+        tasks = [(s, loops, particles, dict(options or {}), first_filter_seed) for s in seeds]
+        runs = list(pool.map(one_seed, tasks))
     ratios = [r["final_ratio_ml_known"] for r in runs]
-    return {"loops": loops, "particles": particles, "seeds": seeds, "options": dict(options or {}),
+    return {"loops": loops, "particles": particles, "seeds": seeds, "first_filter_seed": first_filter_seed,
+            "options": dict(options or {}),
             "max_final_ratio": float(np.max(ratios)),
             "any_diverged": any(r["ml"]["diverged"] or r["known"]["diverged"] for r in runs), "runs": runs}  # fmt: skip
 
@@ -76,8 +81,11 @@ if __name__ == "__main__":
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="an estimator setting of both runs, repeatable")  # fmt: skip
     parser.add_argument("--name", default="long_runs", help="results file name (long_runs)")
+    parser.add_argument("--first-filter-seed", type=int, default=1000,
+                        help="scenario seed s runs the filters with seed FIRST + s (1000)")  # fmt: skip
     args = parser.parse_args()
-    result = main(args.seeds, args.loops, args.particles, args.jobs, dict(parse_option(t) for t in args.option))
+    options = dict(parse_option(t) for t in args.option)
+    result = main(args.seeds, args.loops, args.particles, args.jobs, options, args.first_filter_seed)
     save_result(args.name, result, indent=1)
     print(json.dumps({k: v for k, v in result.items() if k != "runs"}, indent=1))
     for r in result["runs"]:

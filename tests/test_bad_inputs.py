@@ -184,6 +184,7 @@ CASES: list[tuple[str, Callable, type, str]] = [
     ("make exact weight string", lambda: make(exact_weight="yes"), TypeError, "exact_weight"),
     ("make revisit drift string", lambda: make(revisit_drift="no"), TypeError, "revisit_drift"),
     ("make revisit inflation string", lambda: make(revisit_inflation="no"), TypeError, "revisit_inflation"),
+    ("make confirm revisit string", lambda: make(confirm_revisit="yes"), TypeError, "confirm_revisit"),
     ("make association", lambda: make(association="nn"), ValueError, "association"),
     ("make gates order", lambda: make(gate_accept=20.0, gate_new=10.0), ValueError, "gate"),
     ("make gate nan", lambda: make(gate_accept=float("nan")), ValueError, "gate"),

@@ -92,10 +92,11 @@ def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):
         return for_log(name, log, **kwargs)
 
     monkeypatch.setattr(agents, "for_log", spy)
-    out = one_seed((0, 1, 5, {"association": "jcbb", "backend": "numpy"}))
+    out = one_seed((0, 1, 5, {"association": "jcbb", "backend": "numpy"}, 1000))
     # the known run keeps the true ids, the estimated one runs JCBB; the other options reach both
     assert made == [("known", "numpy"), ("jcbb", "numpy")]
     assert out["association"] == "jcbb" and np.isfinite(out["ml"]["final_position_error_m"])
+    assert out["filter_seed"] == 1000
 
 
 def test_every_landmark_ospa_counts_what_the_report_thresholds_leave_out(utias_excerpt):

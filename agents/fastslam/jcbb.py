@@ -24,7 +24,8 @@ import numpy as np
 from scipy.stats import chi2
 
 from agents.fastslam.association import DISCARD, NEW, UPDATE, Decision
-from agents.fastslam.ml import MaximumLikelihoodAssociation, _MLScan
+from agents.fastslam.ml import MaximumLikelihoodAssociation
+from agents.fastslam.ml_scan import MLScan
 from agents.fastslam.particles import ParticleSet
 from agents.gwi.gaussian import loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 from agents.models import measurement_noise_at
@@ -239,7 +240,7 @@ class JointCompatibilityAssociation(MaximumLikelihoodAssociation):
         )
 
 
-class _JointScan(_MLScan):
+class _JointScan(MLScan):
     """One scan under JCBB: the plan's pairs, with ML association's bookkeeping."""
 
     def __init__(self, owner, ps, z, predicted_covs, plan: JointScanPlan | None) -> None:

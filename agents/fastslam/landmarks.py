@@ -156,3 +156,4 @@ def initialise_landmarks(
     ps.existence[rows, slots] = 0
     ps.matched_scans[rows, slots] = 0
     ps.missed_scans[rows, slots] = 0
+    ps.revisit_pending[rows, slots] = 0

@@ -7,10 +7,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from agents.fastslam.association import DISCARD, NEW, UPDATE, Decision
+from agents.fastslam.association import DISCARD, NEW, UPDATE
 from agents.fastslam.divergence import DivergenceGuard
 from agents.fastslam.drift import RevisitDrift
 from agents.fastslam.existence import ExistenceCounters
+from agents.fastslam.ml_scan import MLScan
 from agents.fastslam.particles import ParticleSet
 from agents.gwi.gaussian import LOG_2PI, loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 from agents.models import RangeBearingModel, measurement_noise_at, noise_grows_with_range
@@ -41,13 +42,6 @@ class Choice(NamedTuple):
     nearby: np.ndarray
     weight_correction: np.ndarray | None = None
     pose_drift: np.ndarray | None = None
-
-
-def _fit_columns(mask: np.ndarray, capacity: int) -> np.ndarray:
-    """``mask`` (N, M) widened with False columns to ``capacity`` when the map has grown."""
-    if mask.shape[1] >= capacity:
-        return mask
-    return np.concatenate([mask, np.zeros((mask.shape[0], capacity - mask.shape[1]), dtype=bool)], axis=1)
 
 
 class MaximumLikelihoodAssociation:
@@ -85,7 +79,11 @@ class MaximumLikelihoodAssociation:
     which ranks a particle that closes a loop below one that starts a
     duplicate. Within a scan a particle takes the largest drift of its
     re-observed landmarks once: each further landmark adds only the excess of
-    its drift's trace over what the scan has added.
+    its drift's trace over what the scan has added. With ``confirm_revisit``
+    a revisit must be seen twice: a match that only the drift lets through the
+    gate is discarded unless the same landmark had one in the previous scan. A
+    false detection seldom falls in an old landmark's widened gate in two scans
+    in a row; a landmark back in view is measured again in the next one.
 
     Parameters
     ----------
@@ -109,6 +107,9 @@ class MaximumLikelihoodAssociation:
         Add the chosen landmark's revisit drift to the pose covariance before the update.
     nearest_first : bool
         Take each scan's measurements in order of increasing range (:meth:`scan_order`).
+    confirm_revisit : bool
+        With ``inflate_pose``: a match that only the revisit drift lets through ``gate_accept`` is discarded
+        unless the same landmark had such a match in the previous scan (:class:`~agents.fastslam.ml_scan.MLScan`).
     """
 
     name = "ml"
@@ -133,7 +134,7 @@ class MaximumLikelihoodAssociation:
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction, settings.divergence_nis)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
                    settings.report_after, settings.sample_association, settings.revisit_inflation,
-                   settings.report_detection_share, settings.nearest_first)  # fmt: skip
+                   settings.report_detection_share, settings.nearest_first, settings.confirm_revisit)  # fmt: skip
         made.compiled = compiled
         return made
 
@@ -151,6 +152,7 @@ class MaximumLikelihoodAssociation:
         inflate_pose: bool = False,
         report_detection_share: float = 0.0,
         nearest_first: bool = False,
+        confirm_revisit: bool = True,
     ) -> None:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
@@ -160,6 +162,7 @@ class MaximumLikelihoodAssociation:
         self.report_detection_share = float(report_detection_share)
         self.sample, self.nearest_first = bool(sample), bool(nearest_first)
         self.inflate_pose = bool(inflate_pose) and drift is not None and self.inflates_pose
+        self.confirm_revisit = bool(confirm_revisit)
         self.rng: np.random.Generator | None = None
         self._new_constant = self._new_log_likelihood(measurement_noise_cov)  # with a constant R
 
@@ -189,11 +192,11 @@ class MaximumLikelihoodAssociation:
         if self.drift is not None:
             self.drift.reset()
 
-    def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> _MLScan:
+    def begin_scan(self, ps: ParticleSet, ids: np.ndarray, z: np.ndarray, predicted_covs: np.ndarray) -> MLScan:
         """Open a scan (counted from 1; an empty one is not counted)."""
         if len(z):  # scans are counted from 1; an empty one changes nothing
             self.scan += 1
-        return _MLScan(self, ps, self.scan_order(z), predicted_covs)
+        return MLScan(self, ps, self.scan_order(z), predicted_covs)
 
     def scan_order(self, z: np.ndarray) -> np.ndarray:
         """A scan's measurements ``z`` (K, 2) in the order they are associated: nearest first with
@@ -320,97 +323,3 @@ class MaximumLikelihoodAssociation:
             spread = spread + self.drift.spread(ps, cols, z[0], self.scan)
         near = ps.exists[:, cols] & (d2 < 4.0 * self.gate_new * spread)
         return cols[near.any(axis=0)]
-
-
-class _MLScan:
-    """One scan under ML association: which landmarks are matched, ambiguous or matched thanks to the drift."""
-
-    def __init__(self, owner: MaximumLikelihoodAssociation, ps: ParticleSet, z: np.ndarray, predicted_covs: np.ndarray):
-        self.owner, self.ps, self.z, self.predicted_covs = owner, ps, z, predicted_covs
-        shape = (ps.n, ps.capacity)
-        self.matched = np.zeros(shape, dtype=bool)  # each landmark once per scan
-        self.ambiguous = np.zeros(shape, dtype=bool)  # a discard's best landmark
-        self.drifting = np.zeros(shape, dtype=bool)  # matched only thanks to the drift
-        self.nearby = np.zeros(ps.n)  # per particle: measurements with a mapped landmark nearby
-        self.failed = np.zeros(ps.n)  # ... of which failed the gates
-        self.inflated = np.zeros(ps.n)  # per particle: trace of the drift added to P in this scan
-
-    def decide(self, k: int) -> Decision:
-        """The maximum-likelihood decision for measurement ``k`` with the particles as they are now (and, with
-        ``inflate_pose``, the updating particles' pose covariances widened by their landmarks' drift)."""
-        choice = self.owner.associate(self.ps, self.z[k], self.matched)
-        if choice.pose_drift is not None:
-            self._inflate(np.flatnonzero(choice.status == UPDATE), choice.pose_drift)
-        return self._record(
-            choice.slots, choice.status, choice.log_likelihood, choice.consistent, choice.nearby,
-            self.owner.new_landmark_log_likelihood(self.z[k]), choice.weight_correction,
-        )  # fmt: skip
-
-    def _inflate(self, rows: np.ndarray, pose_drift: np.ndarray) -> None:
-        """P <- P + D (1 - t0 / t) for the particles ``rows`` whose drift trace t (position block) exceeds the
-        t0 already added in this scan: each particle takes its scan's largest drift once."""
-        drift = pose_drift[rows]
-        trace = drift[:, 0, 0] + drift[:, 1, 1]
-        before = self.inflated[rows]
-        grow = trace > before
-        if not grow.any():
-            return
-        rows, drift, trace, before = rows[grow], drift[grow], trace[grow], before[grow]
-        self.ps.pose_covs[rows] += drift * (1.0 - before / trace)[:, None, None]
-        self.inflated[rows] = trace
-
-    def _record(
-        self,
-        slots: np.ndarray,
-        status: np.ndarray,
-        best_log_likelihood: np.ndarray,
-        consistent: np.ndarray,
-        nearby: np.ndarray,
-        new_log_likelihood: float,
-        weight_correction: np.ndarray | None = None,
-    ) -> Decision:
-        """The bookkeeping of one measurement's decision: matched, drifting and ambiguous landmarks, the
-        divergence guard's counts, weights."""
-        ps = self.ps
-        self.nearby += nearby
-        self.failed += nearby & (status != UPDATE)
-        self.matched = _fit_columns(self.matched, ps.capacity)
-        update = np.flatnonzero(status == UPDATE)
-        if update.size:
-            self.matched[update, slots[update]] = True
-            self.drifting = _fit_columns(self.drifting, ps.capacity)
-            self.drifting[update, slots[update]] = ~consistent[update]
-        new = np.flatnonzero(status == NEW)
-        discard = np.flatnonzero(status == DISCARD)
-        self.ambiguous = _fit_columns(self.ambiguous, ps.capacity)
-        self.ambiguous[discard, slots[discard]] = True
-        weight_rows = np.concatenate([new, discard])
-        terms = np.concatenate([np.full(new.size, new_log_likelihood), best_log_likelihood[discard]])
-        if weight_correction is not None:  # sampled: every particle is weighted by the sum of the likelihoods
-            terms = np.concatenate([terms + weight_correction[weight_rows], weight_correction[update]])
-            weight_rows = np.concatenate([weight_rows, update])
-        return Decision.of(slots, status, weight_rows, terms)
-
-    def place_new(self, rows: np.ndarray, slots: np.ndarray) -> np.ndarray:
-        """Each particle's first free slot (the arrays grow by doubling), marked as matched."""
-        slots = self.ps.free_slots(rows)
-        self.matched = _fit_columns(self.matched, self.ps.capacity)
-        self.matched[rows, slots] = True
-        return slots
-
-    def close(self, nis: float) -> None:
-        """Existence counters, the revisit drift's prefix sums and the divergence guard (with the scan's
-        ``nis``), after the weights."""
-        ps, owner = self.ps, self.owner
-        capacity = ps.capacity
-        owner.existence.update(
-            ps,
-            _fit_columns(self.matched, capacity),
-            _fit_columns(self.ambiguous, capacity),
-            _fit_columns(self.drifting, capacity),
-            owner.scan,
-        )
-        if owner.drift is not None:
-            owner.drift.record(ps, self.predicted_covs, owner.scan)
-        w = ps.weights()
-        owner.guard.observe(float(w @ self.failed), float(w @ self.nearby), owner.scan, nis)

@@ -12,6 +12,10 @@ from agents.gwi.gaussian import mahalanobis_2d
 
 __all__ = ["ParticleSet"]
 
+#: the per-landmark int32 tallies (N, M), and every array with a landmark axis (what growing widens)
+_LANDMARK_TALLIES = ("last_seen", "matched_scans", "missed_scans", "revisit_pending")
+_LANDMARK_ARRAYS = ("landmark_means", "landmark_covs", "exists", "existence", *_LANDMARK_TALLIES)
+
 
 @dataclasses.dataclass
 class ParticleSet:
@@ -38,6 +42,9 @@ class ParticleSet:
     matched_scans, missed_scans : ndarray of int32, shape (N, M)
         The scans in which each landmark was matched, and those that expected it in view but missed it
         (the existence counters' tallies, which keep counting after ``keep_after`` freezes the counter).
+    revisit_pending : ndarray of int32, shape (N, M)
+        The last scan in which a measurement passed each landmark's gate only thanks to the revisit drift
+        (0: none), for ``confirm_revisit``.
     """
 
     poses: np.ndarray
@@ -50,21 +57,22 @@ class ParticleSet:
     last_seen: np.ndarray
     matched_scans: np.ndarray
     missed_scans: np.ndarray
+    revisit_pending: np.ndarray
 
     @classmethod
     def start(cls, n: int, pose: np.ndarray, capacity: int) -> ParticleSet:
         """Every particle at ``pose`` with zero covariance, equal weights and an empty map."""
+        shape = (n, capacity)
+        per_landmark = {name: np.zeros(shape, dtype=np.int32) for name in _LANDMARK_TALLIES}
         return cls(
             poses=np.tile(np.asarray(pose, dtype=np.float64), (n, 1)),
             pose_covs=np.zeros((n, 3, 3)),
             log_weights=np.zeros(n),
-            landmark_means=np.zeros((n, capacity, 2)),
-            landmark_covs=np.zeros((n, capacity, 2, 2)),
-            exists=np.zeros((n, capacity), dtype=bool),
-            existence=np.zeros((n, capacity)),
-            last_seen=np.zeros((n, capacity), dtype=np.int32),
-            matched_scans=np.zeros((n, capacity), dtype=np.int32),
-            missed_scans=np.zeros((n, capacity), dtype=np.int32),
+            landmark_means=np.zeros((*shape, 2)),
+            landmark_covs=np.zeros((*shape, 2, 2)),
+            exists=np.zeros(shape, dtype=bool),
+            existence=np.zeros(shape),
+            **per_landmark,
         )
 
     @property
@@ -83,13 +91,9 @@ class ParticleSet:
             return
         new = max(2 * self.capacity, landmark_id + 1, 8)
         grow = new - self.capacity
-        self.landmark_means = np.concatenate([self.landmark_means, np.zeros((self.n, grow, 2))], axis=1)
-        self.landmark_covs = np.concatenate([self.landmark_covs, np.zeros((self.n, grow, 2, 2))], axis=1)
-        self.exists = np.concatenate([self.exists, np.zeros((self.n, grow), dtype=bool)], axis=1)
-        self.existence = np.concatenate([self.existence, np.zeros((self.n, grow))], axis=1)
-        self.last_seen = np.concatenate([self.last_seen, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
-        self.matched_scans = np.concatenate([self.matched_scans, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
-        self.missed_scans = np.concatenate([self.missed_scans, np.zeros((self.n, grow), dtype=np.int32)], axis=1)
+        for name in _LANDMARK_ARRAYS:
+            held = getattr(self, name)
+            setattr(self, name, np.concatenate([held, np.zeros((self.n, grow, *held.shape[2:]), held.dtype)], axis=1))
 
     def free_slots(self, rows: np.ndarray) -> np.ndarray:
         """The first free landmark slot of each particle in ``rows`` (growing the arrays if one has none)."""
@@ -108,15 +112,8 @@ class ParticleSet:
 
         Fancy indexing copies every array, so no two particles share memory.
         """
-        self.poses = self.poses[indices]
-        self.pose_covs = self.pose_covs[indices]
-        self.landmark_means = self.landmark_means[indices]
-        self.landmark_covs = self.landmark_covs[indices]
-        self.exists = self.exists[indices]
-        self.existence = self.existence[indices]
-        self.last_seen = self.last_seen[indices]
-        self.matched_scans = self.matched_scans[indices]
-        self.missed_scans = self.missed_scans[indices]
+        for name in ("poses", "pose_covs", *_LANDMARK_ARRAYS):
+            setattr(self, name, getattr(self, name)[indices])
         self.log_weights = np.zeros(len(indices))
 
     def pose_mean(self, weights: np.ndarray | None = None) -> np.ndarray:

@@ -130,6 +130,13 @@ class FastSLAMSettings:
         every 10-lap simulated run on track, but made both bundled real logs
         worse, and :data:`DATASET_SETTINGS` turns it off for them: measure it
         on a real log before trusting it there.
+    confirm_revisit : bool
+        With ``revisit_inflation``: a match that only the revisit drift lets
+        through ``gate_accept`` is discarded unless the same landmark had one in
+        the previous scan, so that one false detection near an old landmark does
+        not pull the pose. With clutter, on paper41's scenario seeds 10-19, it
+        lowered ML's path error by 0.145 m (SE 0.044; README, "Unknown data
+        association and real data").
     sensor_range, field_of_view : float
         Sensor reach [m] and field of view [rad] for the existence counters.
     keep_after : float
@@ -223,6 +230,7 @@ class FastSLAMSettings:
     revisit_drift: bool = True
     max_revisit_drift: float = 2.0
     revisit_inflation: bool = True
+    confirm_revisit: bool = True
     sensor_range: float = math.inf
     field_of_view: float = 2 * math.pi
     keep_after: float = math.inf
@@ -241,12 +249,8 @@ class FastSLAMSettings:
         def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
-        for name, least in (
-            ("n_particles", 1),
-            ("landmark_capacity", 1),
-            ("report_after", 0),
-            ("divergence_window", 1),
-        ):
+        least_ints = (("n_particles", 1), ("landmark_capacity", 1), ("report_after", 0), ("divergence_window", 1))
+        for name, least in least_ints:
             value = getattr(self, name)
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
                 raise TypeError(f"{name} must be an int, got {value!r}")
@@ -285,14 +289,8 @@ class FastSLAMSettings:
             "divergence_nis",
         ):
             put(name, _number(getattr(self, name), name))
-        for name in (
-            "exact_weight",
-            "revisit_drift",
-            "revisit_inflation",
-            "sample_association",
-            "nearest_first",
-            "record_nis",
-        ):
+        bools = ("exact_weight", "revisit_drift", "revisit_inflation", "confirm_revisit", "sample_association")
+        for name in (*bools, "nearest_first", "record_nis"):
             put(name, _boolean(getattr(self, name), name))
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive duration [s], got {self.dt!r}")

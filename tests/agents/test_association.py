@@ -229,23 +229,59 @@ def test_revisit_drift_reassociates_a_landmark_seen_long_ago(revisit_drift, land
         assert np.all(ps.last_seen[:, 0] == 1)  # matched only thanks to the drift: it keeps running
 
 
-@pytest.mark.parametrize("revisit_inflation", [False, True])
-def test_revisit_inflation_lets_the_update_close_the_loop(revisit_inflation):
-    # FastSLAM 2.0's linearised update, whose gain along the range is D / (D + Sigma + sigma_r^2) exactly
-    est = make_ml(n=5, revisit_inflation=revisit_inflation, name="fastslam2")
+def _revisit_after_99_blind_scans(**options):
+    """FastSLAM 2.0 (whose linearised update has the gain D / (D + Sigma + sigma_r^2) along the range) with a
+    landmark last matched in scan 1 and 98 blind scans since: D = 0.98 m^2 I."""
+    est = make_ml(n=5, name="fastslam2", **options)
     ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
-    association = est.association  # 99 blind scans, 98 of them since the landmark's last match: D = 0.98 m^2 I
+    association = est.association
     for _ in range(99):
         association.scan += 1
         association.drift.record(ps, np.broadcast_to(np.diag([0.01, 0.01, 1e-6]), (ps.n, 3, 3)), association.scan)
     ps.last_seen[:, 0] = 1
+    return est, ps
+
+
+#: where the proposal puts the pose when P + D lets it close the loop on a landmark 0.7 m farther than mapped:
+#: 0.7 m back, less the landmark's own share
+CLOSED_LOOP_X = -0.7 * 0.98 / (0.98 + 0.01 + SIGMA_R**2)
+
+
+@pytest.mark.parametrize("revisit_inflation", [False, True])
+def test_revisit_inflation_lets_the_update_close_the_loop(revisit_inflation):
+    est, ps = _revisit_after_99_blind_scans(revisit_inflation=revisit_inflation, confirm_revisit=False)
     est.update(np.array([-1]), np.array([10.7]), np.array([0.0]))  # the landmark 0.7 m farther than mapped
     assert np.all(ps.exists.sum(axis=1) == 1)  # re-associated either way (the gate has the drift)
     proposal_x = est.last_proposal[0][:, 0]  # the proposal's mean, before the pose is drawn from it
-    if revisit_inflation:  # P + D lets the proposal move the pose: 0.7 m back, less the landmark's own share
-        np.testing.assert_allclose(proposal_x, -0.7 * 0.98 / (0.98 + 0.01 + SIGMA_R**2), rtol=1e-6)
+    if revisit_inflation:
+        np.testing.assert_allclose(proposal_x, CLOSED_LOOP_X, rtol=1e-6)
     else:  # P is zero after the reset: the update cannot move the pose
         np.testing.assert_array_equal(proposal_x, 0.0)
+
+
+def test_confirm_revisit_closes_the_loop_only_on_a_second_scan_in_a_row():
+    est, ps = _revisit_after_99_blind_scans()  # confirm_revisit is the default
+    assert est.settings.confirm_revisit
+    far = (np.array([-1]), np.array([10.7]), np.array([0.0]))
+    est.update(*far)  # seen once: discarded, so the pose stays and no duplicate is started
+    np.testing.assert_array_equal(est.last_proposal[0][:, 0], 0.0)
+    assert np.all(ps.exists.sum(axis=1) == 1) and np.all(ps.existence[:, 0] == 20)  # neither credited nor charged
+    assert np.all(ps.revisit_pending[:, 0] == 100)
+    est.update(np.array([-1]), np.array([5.0]), np.array([1.0]))  # a scan without it (a new landmark elsewhere)
+    est.update(*far)  # not in the previous scan: held back again
+    np.testing.assert_array_equal(est.last_proposal[0][:, 0], 0.0)
+    assert np.all(ps.revisit_pending[:, 0] == 102)
+    before = ps.existence[:, 0].copy()  # 19: the scan without it charged a miss
+    est.update(*far)  # the next scan confirms it: the update closes the loop, as without the option
+    np.testing.assert_allclose(est.last_proposal[0][:, 0], CLOSED_LOOP_X, rtol=1e-6)
+    np.testing.assert_array_equal(ps.existence[:, 0], before + 1)
+
+
+def test_confirm_revisit_leaves_a_match_without_the_drift_alone():
+    est, ps = _revisit_after_99_blind_scans()
+    est.update(np.array([-1]), np.array([10.05]), np.array([0.0]))  # d2 = 0.05^2 / 0.02 = 0.125 without the drift
+    assert np.all(ps.existence[:, 0] == 21) and np.all(ps.revisit_pending[:, 0] == 0)
+    assert np.all(ps.last_seen[:, 0] == 100)  # a match that restarts the drift
 
 
 def test_revisit_inflation_adds_a_scans_largest_drift_once():
@@ -305,7 +341,7 @@ def test_bad_association_options(kwargs, culprit):
 
 
 # benchmarks/bench_association.py (benchmarks/results/association.json), 50 paired runs: 1.5 x the
-# largest path and map errors, the tighter of now (ml: 1.57 m, 2.04 m; with clutter: 2.17 m, 2.69 m)
+# largest path and map errors, the tighter of now (ml: 1.57 m, 2.05 m; with clutter: 2.13 m, 2.63 m)
 # and before revisit_inflation (ml: 1.94 m, 2.30 m; with clutter: 1.49 m, 1.46 m), so that the new
 # default loosens no bound. These three seeds leave at most 1 spurious landmark; over the 50 runs,
 # those whose map partly diverged keep up to 15 (ml) and 21 (clutter; 24 before the confirmation count).

@@ -70,6 +70,8 @@ def test_dataset_recommendations_depend_on_the_association(logs):
     assert settings_for(victoria, association="ml", gate_new=25.0).gate_new == 25.0
     assert not settings_for(logs["sim"], association="ml").sample_association
     assert settings_for(logs["sim"], association="ml").revisit_inflation
+    assert settings_for(logs["sim"], association="ml").confirm_revisit  # a revisit must come twice
+    assert not settings_for(logs["sim"], association="ml", confirm_revisit=False).confirm_revisit
     assert not settings_for(utias, association="ml").revisit_inflation
     assert not settings_for(victoria, association="ml").revisit_inflation
     assert settings_for(victoria, association="ml", revisit_inflation=True).revisit_inflation

@@ -229,9 +229,31 @@ def test_same_seed_is_bit_identical(paper41_log):
 def test_particle_set_grows_capacity():
     ps = ParticleSet.start(3, np.zeros(3), 2)
     ps.landmark_means[:, 1] = 4.0
+    ps.revisit_pending[:, 1] = 7
     ps.ensure_capacity(9)
     assert ps.capacity >= 10 and ps.landmark_means.shape == (3, ps.capacity, 2)
     assert ps.landmark_means[0, 1, 0] == 4.0
+    # every array with a landmark axis is widened, keeping its dtype and its values
+    widened = ("landmark_covs", "exists", "existence", "last_seen", "matched_scans", "missed_scans", "revisit_pending")
+    for name in widened:
+        held = getattr(ps, name)
+        assert held.shape[:2] == (3, ps.capacity), name
+        assert held.dtype == getattr(ParticleSet.start(1, np.zeros(3), 1), name).dtype, name
+    assert ps.revisit_pending[:, 1].tolist() == [7, 7, 7] and not ps.revisit_pending[:, 2:].any()
+
+
+def test_particle_set_take_copies_every_particle_array():
+    ps = ParticleSet.start(3, np.zeros(3), 2)
+    ps.poses[:, 0] = [0.0, 1.0, 2.0]
+    ps.revisit_pending[:, 0] = [10, 11, 12]
+    ps.last_seen[:, 1] = [1, 2, 3]
+    ps.log_weights[:] = [0.0, -1.0, -2.0]
+    ps.take(np.array([2, 2, 0]))
+    assert ps.poses[:, 0].tolist() == [2.0, 2.0, 0.0]
+    assert ps.revisit_pending[:, 0].tolist() == [12, 12, 10] and ps.last_seen[:, 1].tolist() == [3, 3, 1]
+    assert np.all(ps.log_weights == 0)
+    ps.revisit_pending[0, 0] = 99  # the copies share no memory
+    assert ps.revisit_pending[1, 0] == 12
 
 
 def test_map_around_averages_only_the_particles_that_agree():
