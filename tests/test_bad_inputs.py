@@ -293,6 +293,14 @@ def test_a_log_that_would_inflate_too_far_is_refused_before_loading(tmp_path, mo
         slam_env.EpisodeLog.load(path)
 
 
+def test_every_switch_of_the_settings_refuses_a_string():
+    switches = [f.name for f in dataclasses.fields(agents.FastSLAMSettings) if f.type in ("bool", bool)]
+    assert {"exact_weight", "confirm_revisit", "record_nis"} <= set(switches) and len(switches) >= 7
+    for name in switches:
+        with pytest.raises(TypeError, match=f"{name} must be"):
+            make(**{name: "yes"})
+
+
 def test_there_are_at_least_80_cases():
     assert len(CASES) + len(COMPARE_CASES) + len(RUN_CASES) >= 80
 

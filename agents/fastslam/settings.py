@@ -289,9 +289,9 @@ class FastSLAMSettings:
             "divergence_nis",
         ):
             put(name, _number(getattr(self, name), name))
-        bools = ("exact_weight", "revisit_drift", "revisit_inflation", "confirm_revisit", "sample_association")
-        for name in (*bools, "nearest_first", "record_nis"):
-            put(name, _boolean(getattr(self, name), name))
+        for field in dataclasses.fields(self):  # every switch, so that a new one is checked too
+            if field.type in ("bool", bool):
+                put(field.name, _boolean(getattr(self, field.name), field.name))
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive duration [s], got {self.dt!r}")
         if self.resampler not in RESAMPLERS:
