@@ -88,15 +88,37 @@ def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):
     for_log = agents.for_log
 
     def spy(name, log, **kwargs):
-        made.append((kwargs["association"], kwargs.get("backend")))
+        made.append((kwargs["association"], kwargs.get("backend"), kwargs["seed"]))
         return for_log(name, log, **kwargs)
 
     monkeypatch.setattr(agents, "for_log", spy)
-    out = one_seed((0, 1, 5, {"association": "jcbb", "backend": "numpy"}, 1000))
-    # the known run keeps the true ids, the estimated one runs JCBB; the other options reach both
-    assert made == [("known", "numpy"), ("jcbb", "numpy")]
+    out = one_seed((3, 1, 5, {"association": "jcbb", "backend": "numpy"}, 2000))
+    # the known run keeps the true ids, the estimated one runs JCBB; the other options and the filter
+    # seed (first_filter_seed + scenario seed) reach both
+    assert made == [("known", "numpy", 2003), ("jcbb", "numpy", 2003)]
     assert out["association"] == "jcbb" and np.isfinite(out["ml"]["final_position_error_m"])
-    assert out["filter_seed"] == 1000
+    assert out["filter_seed"] == 2003
+
+
+def test_association_benchmark_simulates_at_the_noise_it_is_given(monkeypatch):
+    from bench_association import one_seed
+
+    import slam_env
+
+    asked = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(scenario, noise, **kwargs):
+        asked.append((scenario, noise))
+        raise Stop
+
+    monkeypatch.setattr(slam_env, "simulate", spy)
+    for noise in ("high", "low"):
+        with pytest.raises(Stop):
+            one_seed(0, noise=noise)
+    assert asked == [("paper41", "high"), ("paper41", "low")]
 
 
 def test_every_landmark_ospa_counts_what_the_report_thresholds_leave_out(utias_excerpt):
