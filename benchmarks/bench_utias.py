@@ -32,7 +32,9 @@ landmark that the true pose puts in the camera's view (the existence counters' 9
 detected; and the share of the measurements whose nearest landmark, with the true pose and map and
 the filters' R (``--log-noise`` changes it), is not their own: what per-measurement association gets
 wrong even with the path and the map given. ``--range-residuals`` prints, instead of running the
-filters, the residuals against the truth and the detection probability per bin of the true range.
+filters, the residuals against the truth and the detection probability per bin of the true range, and
+how the calibrated odometry's error grows over windows of 1, 5 and 20 s beside what the filters'
+control noise gives (:func:`odometry_residuals`).
 """
 
 from __future__ import annotations
@@ -159,6 +161,68 @@ def range_residuals(path: Path, robots: tuple[int, ...] = (1, 2, 3, 4, 5), min_c
         q = np.percentile(sel, [25, 75], axis=0)
         robust = (q[1] - q[0]) / 1.349
         lines.append(f"| {lo:g}-{hi:g} | {len(sel)} | {np.median(sel[:, 0]):+.3f}, {robust[0]:.3f} | {robust[1]:.4f} |")
+    return "\n".join(lines)
+
+
+ODOMETRY_WINDOWS_S = (1.0, 5.0, 20.0)
+
+
+def dead_reckoning_errors(log: Any, window_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The log's odometry integrated (unicycle) over windows of ``window_s`` seconds from the true pose at
+    each window's start, against the true pose at its end: the along-track and cross-track errors [m] in
+    the start's frame and the heading error [rad], truth minus odometry, one entry per window; and each
+    window's duration [s]. Windows across a gap in the truth are left out."""
+    dt = np.diff(np.concatenate([[log.start_time], log.times]))
+    speed, turn = log.odometry[:, 0], log.odometry[:, 1]
+    heading_after = np.cumsum(turn * dt)  # the odometry's heading after each step, from 0
+    heading_before = heading_after - turn * dt  # a step moves along the heading it starts with
+    east = np.concatenate([[0.0], np.cumsum(speed * dt * np.cos(heading_before))])
+    north = np.concatenate([[0.0], np.cumsum(speed * dt * np.sin(heading_before))])
+    turned = np.concatenate([[0.0], heading_after])
+    edges = np.searchsorted(log.times, np.arange(log.times[0], log.times[-1], window_s))
+    start, end = edges[:-1], edges[1:]
+    keep = np.isfinite(log.true_poses[start]).all(axis=1) & np.isfinite(log.true_poses[end]).all(axis=1)
+    start, end = start[keep], end[keep]
+    # displacement in the odometry's frame at the window's start: rotate by minus its heading there
+    c, s = np.cos(turned[start + 1]), np.sin(turned[start + 1])
+    de, dn = east[end + 1] - east[start + 1], north[end + 1] - north[start + 1]
+    along_odo, cross_odo = c * de + s * dn, -s * de + c * dn
+    pose0, pose1 = log.true_poses[start], log.true_poses[end]
+    ct, st = np.cos(pose0[:, 2]), np.sin(pose0[:, 2])
+    dx, dy = pose1[:, 0] - pose0[:, 0], pose1[:, 1] - pose0[:, 1]
+    along_true, cross_true = ct * dx + st * dy, -st * dx + ct * dy
+    heading = wrap_angle((pose1[:, 2] - pose0[:, 2]) - (turned[end + 1] - turned[start + 1]))
+    return along_true - along_odo, cross_true - cross_odo, heading, log.times[end] - log.times[start]
+
+
+def odometry_residuals(path: Path, robots: tuple[int, ...] = (1, 2, 3, 4, 5),
+                       windows_s: tuple[float, ...] = ODOMETRY_WINDOWS_S) -> str:  # fmt: skip
+    """``--range-residuals``, third table: how the odometry's error grows, with each robot's odometry
+    scaled by the other robots' factors (as ``--odometry-scale held-out``), pooled over ``robots``: per
+    window length, the robust standard deviations (interquartile range / 1.349) of
+    :func:`dead_reckoning_errors`, beside the standard deviation that the filters' control noise
+    (``UTIAS_NOISE``'s sigma_v and sigma_g, white in continuous time: variance sigma^2 dt_nominal per
+    second) gives over the median window. A speed error that persists grows the along-track error with the
+    window, white noise with its square root."""
+    pooled: dict[float, list] = {w: [] for w in windows_s}
+    for robot in robots:
+        others = [r for r in robots if r != robot] or [robot]
+        log = load_utias(path, robot, odometry_scale=odometry_scale_from_truth(path, others))
+        for w in windows_s:
+            along, cross, heading, duration = dead_reckoning_errors(log, w)
+            pooled[w].append(np.column_stack([along, cross, heading, log.config.dt * duration]))  # dt_nominal T
+    noise = UTIAS_NOISE
+    lines = ["| window [s] | windows | along-track [m]: measured, model | cross-track [m] "
+             "| heading [rad]: measured, model |", "|---:|---:|---|---:|---|"]  # fmt: skip
+    for w in windows_s:
+        table = np.concatenate(pooled[w])
+        if len(table) < 4:
+            continue
+        q = np.percentile(table[:, :3], [25, 75], axis=0)
+        robust = (q[1] - q[0]) / 1.349
+        root = float(np.sqrt(np.median(table[:, 3])))
+        lines.append(f"| {w:g} | {len(table)} | {robust[0]:.3f}, {noise.sigma_v * root:.3f} | {robust[1]:.3f} | "
+                     f"{robust[2]:.3f}, {noise.sigma_g * root:.3f} |")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -368,7 +432,7 @@ if __name__ == "__main__":
                         help="diagnostic: one id per cluster of landmarks within D m (known association)")  # fmt: skip
     parser.add_argument("--range-residuals", action="store_true",
                         help="print the measurements' residuals and the detection probability per range bin "
-                        "(with the truth) and stop")  # fmt: skip
+                        "(with the truth), and the calibrated odometry's error over 1-20 s, and stop")  # fmt: skip
     parser.add_argument("--odometry-scale", nargs="+", default=["1", "1"], metavar="V W",
                         help="factors on the logged speed and turn rate, or held-out: each robot's from the "
                         "motion capture of the other four (default 1 1)")  # fmt: skip
@@ -385,6 +449,8 @@ if __name__ == "__main__":
         print(range_residuals(args.path))
         print()
         print(detection_by_range(args.path))
+        print()
+        print(odometry_residuals(args.path))
         raise SystemExit(0)
     options = dict(parse_option(text) for text in args.option)
     if args.backend:

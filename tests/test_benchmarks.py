@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import sys
 from pathlib import Path
 
@@ -38,6 +39,55 @@ class _Ids:
 
     true_landmarks: np.ndarray
     scan_ids: np.ndarray
+
+
+@dataclasses.dataclass
+class _Drive:
+    """The fields of an EpisodeLog that dead_reckoning_errors reads."""
+
+    start_time: float
+    times: np.ndarray
+    odometry: np.ndarray
+    true_poses: np.ndarray
+
+
+def _drive(controls: np.ndarray, dt: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Unicycle poses after each step (a step moves along the heading it starts with)."""
+    poses, pose = [], start.astype(float)
+    for (v, w), h in zip(controls, dt, strict=True):
+        pose = np.array([pose[0] + v * h * np.cos(pose[2]), pose[1] + v * h * np.sin(pose[2]), pose[2] + w * h])
+        poses.append(pose)
+    return np.array(poses)
+
+
+def test_dead_reckoning_errors_are_zero_for_exact_odometry_and_grow_with_a_bias():
+    from bench_utias import dead_reckoning_errors
+
+    rng = np.random.default_rng(3)
+    dt = rng.uniform(0.005, 0.05, 2000)  # irregular steps, as a real log's
+    times = 10.0 + np.cumsum(dt)
+    controls = np.column_stack([rng.uniform(0.05, 0.3, 2000), rng.uniform(-0.5, 0.5, 2000)])
+    truth = _drive(controls, dt, np.array([1.0, -2.0, 2.5]))
+    along, cross, heading, duration = dead_reckoning_errors(_Drive(10.0, times, controls, truth), 5.0)
+    assert len(along) == int((times[-1] - times[0]) // 5.0)
+    np.testing.assert_allclose(np.concatenate([along, cross, heading]), 0.0, atol=1e-9)
+    assert np.all((duration > 5.0 - 0.05) & (duration < 5.0 + 0.05))  # 5 s, to within a step
+    # the odometry reports 10% more speed on a straight drive: along-track error -0.1 of the distance
+    straight = controls * [1.0, 0.0]
+    truth = _drive(straight, dt, np.array([0.0, 0.0, 0.7]))
+    along, cross, heading, _ = dead_reckoning_errors(_Drive(10.0, times, straight * [1.1, 1.0], truth), 5.0)
+    edges = np.searchsorted(times, np.arange(times[0], times[-1], 5.0))
+    distance = np.array([np.sum((straight[:, 0] * dt)[a + 1 : b + 1]) for a, b in itertools.pairwise(edges)])
+    np.testing.assert_allclose(along, -0.1 * distance, rtol=1e-9)
+    np.testing.assert_allclose(np.concatenate([cross, heading]), 0.0, atol=1e-9)
+    # a turn-rate bias of +0.02 rad/s: the heading error is -0.02 rad per second of the window
+    biased = _Drive(10.0, times, controls + [0.0, 0.02], _drive(controls, dt, np.zeros(3)))
+    along, cross, heading, _ = dead_reckoning_errors(biased, 5.0)
+    np.testing.assert_allclose(heading, -0.02 * duration, rtol=1e-9)
+    # a gap in the truth leaves out the windows that start or end in it
+    gappy = truth.copy()
+    gappy[edges[3]] = np.nan
+    assert len(dead_reckoning_errors(_Drive(10.0, times, straight, gappy), 5.0)[0]) == len(edges) - 1 - 2
 
 
 def test_merge_cluster_ids_gives_each_chain_of_near_landmarks_its_smallest_id():
