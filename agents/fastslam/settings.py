@@ -38,7 +38,9 @@ Matrix = tuple[tuple[float, ...], ...]
 #: 1-5 and seeds 1-5 (``benchmarks/bench_utias.py``, numba) the mean ATEs are 0.40-0.51 m with
 #: ``keep_after=20`` against 0.46-0.58 m without; with the inflation they rose (with the constant
 #: range noise of before, from 0.73-0.81 m to 1.27-1.71 m, 19 of 75 runs above dead reckoning:
-#: ``benchmarks/results/utias_revisit_inflation_numba.json``). The map estimate leaves out landmarks
+#: ``benchmarks/results/utias_revisit_inflation_numba.json``; with ``confirm_revisit`` as well, calibrated
+#: odometry, seeds 1-5, FastSLAM 2.0 and the hybrid rose by 0.63 and 0.74 m:
+#: ``utias_revisit_inflation_confirm_held_out_seeds_1_5_numba.json``). The map estimate leaves out landmarks
 #: matched in fewer than 25% of the scans that matched or missed them in view
 #: (``report_detection_share``): over seeds 1-10 it lowered the mean map OSPA by 0.11-0.12 m
 #: (1.16-1.20 m to 1.04-1.08 m; ``utias_range_noise_ml_seeds_1_10_numba.json``). ``nearest_first``
