@@ -11,6 +11,7 @@ matter to ML); ``--option association=jcbb`` runs the estimated-association run
 
 Run: ``python benchmarks/bench_long_runs.py [--loops 10] [--seeds 0 1 2 3 4] [--particles 100] [--jobs 2]
 [--option gate_new=40 ...] [--first-filter-seed 1000] [--name long_runs]``; writes benchmarks/results/local/<name>.json.
+``--summarise FILE [--seeds ...]`` prints :func:`summarise` of a results file's runs instead.
 """
 
 from __future__ import annotations
@@ -60,16 +61,35 @@ def one_seed(task: tuple[int, int, int, dict, int]) -> dict:
     return out
 
 
+def summarise(runs: list[dict]) -> dict:
+    """The runs' divergence measures, ML against known association.
+
+    ``max_final_ratio`` is the largest per-run ratio of the final errors (the issue's bound: at most 2 over
+    seeds 0-4). A ratio of two final errors is a ratio of two draws, and known association's can be 0.1 m,
+    so the summary also gives the ratio of the mean final errors (``mean_final_ratio``), the largest
+    per-run ratio of the time-averaged errors (``max_time_averaged_ratio``) and the ratio of their means
+    (``mean_time_averaged_ratio``); and whether the divergence guard flagged any run.
+    """
+    if not runs:
+        raise ValueError("runs must hold at least one run")
+    final = np.array([[r[k]["final_position_error_m"] for k in ("ml", "known")] for r in runs])
+    averaged = np.array([[r[k]["position_error_mean_m"] for k in ("ml", "known")] for r in runs])
+    return {
+        "max_final_ratio": float(np.max(final[:, 0] / final[:, 1])),
+        "mean_final_ratio": float(final[:, 0].mean() / final[:, 1].mean()),
+        "max_time_averaged_ratio": float(np.max(averaged[:, 0] / averaged[:, 1])),
+        "mean_time_averaged_ratio": float(averaged[:, 0].mean() / averaged[:, 1].mean()),
+        "any_diverged": any(r["ml"]["diverged"] or r["known"]["diverged"] for r in runs),
+    }
+
+
 def main(seeds: list[int], loops: int, particles: int, jobs: int, options: dict | None = None,
          first_filter_seed: int = 1000) -> dict:  # fmt: skip
     with ProcessPoolExecutor(jobs) as pool:
         tasks = [(s, loops, particles, dict(options or {}), first_filter_seed) for s in seeds]
         runs = list(pool.map(one_seed, tasks))
-    ratios = [r["final_ratio_ml_known"] for r in runs]
     return {"loops": loops, "particles": particles, "seeds": seeds, "first_filter_seed": first_filter_seed,
-            "options": dict(options or {}),
-            "max_final_ratio": float(np.max(ratios)),
-            "any_diverged": any(r["ml"]["diverged"] or r["known"]["diverged"] for r in runs), "runs": runs}  # fmt: skip
+            "options": dict(options or {}), **summarise(runs), "runs": runs}  # fmt: skip
 
 
 if __name__ == "__main__":
@@ -83,7 +103,16 @@ if __name__ == "__main__":
     parser.add_argument("--name", default="long_runs", help="results file name (long_runs)")
     parser.add_argument("--first-filter-seed", type=int, default=1000,
                         help="scenario seed s runs the filters with seed FIRST + s (1000)")  # fmt: skip
+    parser.add_argument("--summarise", metavar="FILE",
+                        help="print the summary of a results file's runs of --seeds (those it holds) "
+                        "and stop")  # fmt: skip
     args = parser.parse_args()
+    if args.summarise:
+        with open(args.summarise) as handle:
+            held = {r["seed"]: r for r in json.load(handle)["runs"]}
+        print(json.dumps({"seeds": [s for s in args.seeds if s in held],
+                          **summarise([held[s] for s in args.seeds if s in held])}, indent=1))  # fmt: skip
+        raise SystemExit(0)
     options = dict(parse_option(t) for t in args.option)
     result = main(args.seeds, args.loops, args.particles, args.jobs, options, args.first_filter_seed)
     save_result(args.name, result, indent=1)

@@ -150,6 +150,27 @@ def test_long_runs_take_the_estimated_association_from_the_options(monkeypatch):
     assert out["filter_seed"] == 2003
 
 
+def test_long_runs_summary_gives_per_run_maxima_and_ratios_of_means():
+    from bench_long_runs import summarise
+
+    def run(ml_final, known_final, ml_mean, known_mean, flagged=False):
+        return {"ml": {"final_position_error_m": ml_final, "position_error_mean_m": ml_mean, "diverged": flagged},
+                "known": {"final_position_error_m": known_final, "position_error_mean_m": known_mean,
+                          "diverged": False}}  # fmt: skip
+
+    # a run ending 0.3 m off against known's 0.1 m is the largest per-run ratio (3), while over both runs
+    # ML ends closer on average (1.3 against 2.1 m)
+    summary = summarise([run(0.3, 0.1, 1.0, 2.0), run(1.0, 2.0, 2.0, 1.0)])
+    assert summary["max_final_ratio"] == pytest.approx(3.0)
+    assert summary["mean_final_ratio"] == pytest.approx(1.3 / 2.1)
+    assert summary["max_time_averaged_ratio"] == pytest.approx(2.0)
+    assert summary["mean_time_averaged_ratio"] == pytest.approx(1.0)
+    assert summary["any_diverged"] is False
+    assert summarise([run(0.3, 0.1, 1.0, 2.0, flagged=True)])["any_diverged"] is True
+    with pytest.raises(ValueError, match="runs"):
+        summarise([])
+
+
 def test_association_benchmark_simulates_at_the_noise_it_is_given(monkeypatch):
     from bench_association import one_seed
 
