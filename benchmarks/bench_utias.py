@@ -198,7 +198,8 @@ def dead_reckoning_errors(log: Any, window_s: float) -> tuple[np.ndarray, np.nda
 def odometry_residuals(path: Path, robots: tuple[int, ...] = (1, 2, 3, 4, 5),
                        windows_s: tuple[float, ...] = ODOMETRY_WINDOWS_S) -> str:  # fmt: skip
     """``--range-residuals``, third table: how the odometry's error grows, with each robot's odometry
-    scaled by the other robots' factors (as ``--odometry-scale held-out``), pooled over ``robots``: per
+    scaled by the other robots' factors (as ``--odometry-scale held-out``; a single robot by its own), pooled
+    over ``robots``: per
     window length, the robust standard deviations (interquartile range / 1.349) of
     :func:`dead_reckoning_errors`, beside the standard deviation that the filters' control noise
     (``UTIAS_NOISE``'s sigma_v and sigma_g, white in continuous time: variance sigma^2 dt_nominal per
