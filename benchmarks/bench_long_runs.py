@@ -110,8 +110,10 @@ if __name__ == "__main__":
     if args.summarise:
         with open(args.summarise) as handle:
             held = {r["seed"]: r for r in json.load(handle)["runs"]}
-        print(json.dumps({"seeds": [s for s in args.seeds if s in held],
-                          **summarise([held[s] for s in args.seeds if s in held])}, indent=1))  # fmt: skip
+        chosen = [s for s in args.seeds if s in held]
+        if not chosen:
+            parser.error(f"--summarise: {args.summarise} holds none of the seeds {args.seeds} (it has {sorted(held)})")
+        print(json.dumps({"seeds": chosen, **summarise([held[s] for s in chosen])}, indent=1))
         raise SystemExit(0)
     options = dict(parse_option(t) for t in args.option)
     result = main(args.seeds, args.loops, args.particles, args.jobs, options, args.first_filter_seed)

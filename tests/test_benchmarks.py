@@ -90,6 +90,27 @@ def test_dead_reckoning_errors_are_zero_for_exact_odometry_and_grow_with_a_bias(
     assert len(dead_reckoning_errors(_Drive(10.0, times, straight, gappy), 5.0)[0]) == len(edges) - 1 - 2
 
 
+@pytest.mark.slow
+def test_odometry_residuals_on_dataset_6_show_a_persistent_speed_error():
+    """The README's figures: the filters' model column is sigma sqrt(dt_nominal T) with UTIAS_NOISE's
+    sigma_v and sigma_g at the nominal 0.01 s; the along-track error over 20 s is more than twice it (a
+    persistent speed error), the heading error over 1 s below it."""
+    from bench_utias import DEFAULT_PATH, odometry_residuals
+
+    from slam_env.datasets import UTIAS_NOISE
+
+    if not DEFAULT_PATH.exists():
+        pytest.skip("shared/data is not beside the repository")
+    rows = [line.strip("|").split("|") for line in odometry_residuals(DEFAULT_PATH).splitlines()[2:]]
+    assert [float(row[0]) for row in rows] == [1.0, 5.0, 20.0]
+    cells = {float(row[0]): [[float(x) for x in cell.split(",")] for cell in row[2:]] for row in rows}
+    for window, (along, _, heading) in cells.items():
+        assert along[1] == pytest.approx(UTIAS_NOISE.sigma_v * np.sqrt(0.01 * window), abs=6e-4)
+        assert heading[1] == pytest.approx(UTIAS_NOISE.sigma_g * np.sqrt(0.01 * window), abs=6e-4)
+    assert cells[20.0][0][0] > 2 * cells[20.0][0][1]
+    assert cells[1.0][2][0] < cells[1.0][2][1]
+
+
 def test_merge_cluster_ids_gives_each_chain_of_near_landmarks_its_smallest_id():
     from bench_utias import merge_cluster_ids
 
