@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.experiment.errors import run_command, run_stoppable
+from agents.experiment.numerics import mixed_numerics_warning
 from agents.experiment.options import (
     add_estimator_arguments,
     add_executor_arguments,
@@ -95,6 +96,9 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if records is None:
         return 130
     summary = write_outputs(spec, records, args.out)
+    mixed = mixed_numerics_warning(summary["numerics"])
+    if mixed:
+        print(mixed, file=sys.stderr)
     if args.animate:
         from agents.experiment.animate import animate_run
 

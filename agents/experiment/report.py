@@ -13,6 +13,7 @@ import numpy as np
 
 from agents.evaluation import finite_mean
 from agents.experiment.files import atomic_write, json_text
+from agents.experiment.numerics import distinct_numerics, numerics_lines
 from agents.experiment.spec import ExperimentSpec
 from agents.experiment.stats import bootstrap_ci, paired_difference, runs_needed
 from agents.experiment.store import TaskRecord
@@ -122,6 +123,7 @@ def summarise(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, Any]
         "particles": spec.particles,
         "runs": min(runs_done.values()) if runs_done else 0,
         "noise": {},
+        "numerics": distinct_numerics([r.numerics for r in records]),
     }
     metric, stem, _ = position_metric(spec)
     for noise in spec.groups:
@@ -399,6 +401,7 @@ def report_markdown(
             repairs = ", ".join(f"{k}: {v}" for k, v in d["repairs_total_by_slot"].items() if v) or "none"
             resample = d["resample_count_mean"]
             lines.append(f"| {noise} | {name} | {repairs} | {'' if resample is None else f'{resample:.1f}'} |")
+    lines += ["", "## Arithmetic", "", *numerics_lines(summary["numerics"])]
     lines += ["", "## Figures", ""]
     lines += [f"![{name}]({name})" for name in images]
     if failed:

@@ -307,16 +307,12 @@ class ExperimentSpec:
 
     def identity(self) -> dict[str, Any]:
         """Everything a finished run depends on (more seeds or robots extend an experiment, the rest may not change)."""
-        from importlib.metadata import PackageNotFoundError, version
-
+        from agents.experiment.numerics import package_version
         from agents.experiment.plugins import resolve_agent
 
         logs = self.logs.identity()
         logs.pop("robots", None)
-        try:
-            code_version = version("fastslam-gwi")
-        except PackageNotFoundError:  # running from a source tree that was not installed
-            code_version = "unknown"
+        code_version = package_version("fastslam-gwi") or "unknown"  # unknown: a source tree not installed
         plugins = {name: resolve_agent(name).source_sha256 for name in self.agents if ":" in name}
         return {
             "format": FORMAT,

@@ -1,7 +1,8 @@
 """The run store: one file per finished task, written atomically, checked when read back.
 
 ``<out>/runs/<group>/seed_<index>.npz`` holds a task's metadata (JSON: the
-experiment's identity, the agents' records and a SHA-256 checksum of
+experiment's identity, the agents' records, the arithmetic the task ran with
+(:func:`agents.experiment.numerics.numerics`) and a SHA-256 checksum of
 everything in the file) and its arrays; ``<out>/config.json`` the experiment's
 identity. Running the same experiment again reads the finished files and
 computes only the missing ones. A file that cannot be read, fails its
@@ -27,6 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from agents.experiment.files import atomic_write, json_text
+from agents.experiment.numerics import numerics
 
 __all__ = [
     "MAX_RUN_FILE_BYTES",
@@ -76,11 +78,15 @@ class TaskResult:
         The task's arrays.
     logs : dict
         File name -> text for ``<out>/logs/`` (the tracebacks of failed agents).
+    numerics : dict
+        The arithmetic of the process that made it (:func:`~agents.experiment.numerics.numerics`; taken where
+        the result is made, which for a Dask task is its worker).
     """
 
     agents: list[dict[str, Any]]
     arrays: dict[str, np.ndarray]
     logs: dict[str, str] = dataclasses.field(default_factory=dict)
+    numerics: dict[str, Any] = dataclasses.field(default_factory=numerics)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,12 +121,16 @@ class TaskRecord:
         Per agent: ``agent``, ``status``, ``metrics``, ``diagnostics``.
     arrays : dict
         ``times``, ``true_poses``, ``true_landmarks`` and ``agent<i>.<name>`` arrays.
+    numerics : dict
+        The arithmetic the task ran with (:func:`~agents.experiment.numerics.numerics`); empty for a file
+        written before it was recorded.
     """
 
     group: str
     index: int
     agents: list[dict[str, Any]]
     arrays: dict[str, np.ndarray]
+    numerics: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def array(self, agent_index: int, name: str) -> np.ndarray | None:
         """An array of one agent (``position_error``, ``landmark_error``, ``path``, ...)."""
@@ -148,9 +158,14 @@ def write_task(
     index: int,
     agents: list[dict[str, Any]],
     arrays: dict[str, np.ndarray],
+    task_numerics: dict[str, Any] | None = None,
 ) -> Path:
-    """Write one task's file atomically (a temporary file renamed into place), with its checksum."""
-    meta: dict[str, Any] = {"identity": spec.identity(), "group": group, "index": index, "agents": agents}
+    """Write one task's file atomically (a temporary file renamed into place), with its checksum.
+
+    ``task_numerics`` is the arithmetic the task ran with (default: this process's,
+    :func:`~agents.experiment.numerics.numerics`)."""
+    meta: dict[str, Any] = {"identity": spec.identity(), "group": group, "index": index, "agents": agents,
+                            "numerics": numerics() if task_numerics is None else task_numerics}  # fmt: skip
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     meta["checksum"] = _checksum(meta, arrays)
     path = task_path(out, group, index)
@@ -168,7 +183,7 @@ def store_result(out: Path, spec: StoredExperiment, group: str, index: int, resu
         log_dir.mkdir(parents=True, exist_ok=True)
         for name, text in result.logs.items():
             (log_dir / name).write_text(text)
-    return write_task(Path(out), spec, group, index, result.agents, result.arrays)
+    return write_task(Path(out), spec, group, index, result.agents, result.arrays, result.numerics)
 
 
 def read_task(path: Path, spec: StoredExperiment | None = None) -> TaskRecord:
@@ -190,7 +205,7 @@ def read_task(path: Path, spec: StoredExperiment | None = None) -> TaskRecord:
             meta = json.loads(str(data["meta"]))
             arrays = {k: data[k] for k in data.files if k != "meta"}
         checksum = meta.pop("checksum")
-        record = TaskRecord(meta["group"], int(meta["index"]), meta["agents"], arrays)
+        record = TaskRecord(meta["group"], int(meta["index"]), meta["agents"], arrays, meta.get("numerics", {}))
     except DamagedRunError:
         raise
     except Exception as err:  # zip, npz, JSON and key errors all mean: not a run file we wrote

@@ -257,12 +257,9 @@ class SweepSpec:
 
     def identity(self) -> dict[str, Any]:
         """What a finished task depends on: everything but the seeds (more seeds extend a sweep)."""
-        from importlib.metadata import PackageNotFoundError, version
+        from agents.experiment.numerics import package_version
 
-        try:
-            code_version = version("fastslam-gwi")
-        except PackageNotFoundError:
-            code_version = "unknown"
+        code_version = package_version("fastslam-gwi") or "unknown"
         plugins = {name: resolve_agent(name).source_sha256 for name in self.plans if ":" in name}
         return {
             "format": FORMAT,

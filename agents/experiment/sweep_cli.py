@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.experiment.errors import run_command, run_stoppable
+from agents.experiment.numerics import mixed_numerics_warning
 from agents.experiment.options import add_executor_arguments, add_store_arguments, executor_from_arguments
 from agents.experiment.runner import run_tasks
 from agents.experiment.sweep import SWEEP_TASKS, SweepSpec, read_sweep_file
@@ -78,6 +79,9 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if records is None:
         return 130
     summary = write_sweep_outputs(spec, records, args.out)
+    mixed = mixed_numerics_warning(summary["numerics"])
+    if mixed:
+        print(mixed, file=sys.stderr)
     print("\n".join(summary["verdict"]))
     failed = sum(e["status"] != "ok" for r in records for e in r.agents)
     runs = sum(len(r.agents) for r in records)

@@ -27,6 +27,7 @@ import numpy as np
 
 from agents.evaluation import finite_mean
 from agents.experiment.files import atomic_write, json_text
+from agents.experiment.numerics import distinct_numerics, numerics_lines
 from agents.experiment.report import SMOOTHERS
 from agents.experiment.stats import bootstrap_ci
 from agents.experiment.store import TaskRecord
@@ -326,6 +327,7 @@ def report_markdown(spec: SweepSpec, summary: dict[str, Any], images: list[str])
                 f"| {r['scenario']} | {r['noise']} | {_label(r['plan'])} | {r['particles']} | {r['runs']} "
                 f"| {_fmt(r['mean'])} ({_fmt(r['ci95'][0])}-{_fmt(r['ci95'][1])}) |"
             )
+    lines += ["", "## Arithmetic", "", *numerics_lines(summary["numerics"])]
     lines += ["", "## Figures", "", *[f"![{name}]({name})" for name in images]]
     return "\n".join(lines) + "\n"
 
@@ -350,6 +352,7 @@ def write_sweep_outputs(spec: SweepSpec, records: list[TaskRecord], out: str | P
         "slot_effects": effects,
         "plans": plan_table(spec, records),
         "particle_curves": particle_curves(spec, records),
+        "numerics": distinct_numerics([r.numerics for r in records]),
     }
     summary["verdict"] = verdict(spec, effects)
     atomic_write(out / "runs.csv", runs_csv(records))

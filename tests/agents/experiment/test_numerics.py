@@ -1,0 +1,89 @@
+"""The arithmetic a task ran with: recorded in its file, summarised, and a warning when an experiment mixes several."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from agents.experiment import ExperimentSpec, SimulatedLogs, run_experiment
+from agents.experiment.compare_cli import main
+from agents.experiment.numerics import distinct_numerics, mixed_numerics_warning, numerics, numerics_lines
+from agents.experiment.store import _checksum, read_task, task_path
+
+threadpoolctl = pytest.importorskip("threadpoolctl")
+
+
+def _numpy_uses_openblas() -> bool:
+    return any(b["library"] == "openblas" for b in numerics()["blas"] or [])
+
+
+def _rewrite_meta(path, edit) -> None:
+    """Edit a task file's metadata and seal it again with its checksum (a file from elsewhere, not a damaged one)."""
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files if k != "meta"}
+        meta = json.loads(str(data["meta"]))
+    meta.pop("checksum")
+    edit(meta)
+    meta["checksum"] = _checksum(meta, arrays)
+    np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)
+
+
+def test_numerics_names_this_process_numpy_and_its_blas():
+    record = numerics()
+    assert record["numpy"] == np.__version__
+    assert len(record["blas"]) == 1  # numpy's own, not every BLAS another package loaded
+    assert record["blas"][0]["architecture"]
+
+
+@pytest.mark.skipif(not _numpy_uses_openblas(), reason="OPENBLAS_CORETYPE applies to OpenBLAS only")
+def test_numerics_reports_the_kernels_openblas_was_told_to_use():
+    code = "import json; from agents.experiment.numerics import numerics; print(json.dumps(numerics()))"
+    env = {**os.environ, "OPENBLAS_CORETYPE": "Sandybridge"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert json.loads(out)["blas"][0]["architecture"] == "Sandybridge"
+
+
+def test_distinct_numerics_leaves_out_unrecorded_tasks_and_repeats():
+    a = {"machine": "x86_64", "numpy": "2.4.6", "numba": None, "blas": None}
+    b = {**a, "blas": [{"library": "openblas", "version": "0.3.31", "architecture": "SkylakeX"}]}
+    assert distinct_numerics([a, {}, b, a]) == distinct_numerics([b, a])
+    assert len(distinct_numerics([a, {}, b, a])) == 2
+    assert mixed_numerics_warning(distinct_numerics([a, {}, a])) is None
+    assert "2 different sets" in mixed_numerics_warning(distinct_numerics([a, b]))
+    lines = numerics_lines(distinct_numerics([a, b]))
+    assert any("SkylakeX kernels" in line for line in lines) and any("BLAS unknown" in line for line in lines)
+    assert "do not record" in numerics_lines(distinct_numerics([{}, {}]))[0]
+
+
+def test_task_files_record_their_numerics_and_older_files_still_read(tmp_path, tiny_scenario):
+    spec = ExperimentSpec(
+        logs=SimulatedLogs(scenario=tiny_scenario, noise=("low",), runs=2), particles=5, agents=("fastslam1",)
+    )
+    records = run_experiment(spec, tmp_path, progress=False)
+    assert [r.numerics for r in records] == [numerics(), numerics()]
+    older = task_path(tmp_path, "low", 1)
+    _rewrite_meta(older, lambda meta: meta.pop("numerics"))  # as written before the record existed
+    assert read_task(older, spec).numerics == {}
+
+
+def test_a_resumed_experiment_that_mixes_arithmetic_says_so(tmp_path, tiny_scenario, capsys):
+    args = ["--scenario", tiny_scenario, "--runs", "2", "--particles", "5", "--noise", "low", "--agents", "fastslam1"]
+    args += ["--out", str(tmp_path / "out"), "--no-progress", "--jobs", "1"]
+    assert main(args) == 0
+    assert "different sets" not in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["numerics"] == [numerics()]
+
+    elsewhere = {**numerics(), "blas": [{"library": "openblas", "version": "0.3.26", "architecture": "SkylakeX"}]}
+    _rewrite_meta(task_path(tmp_path / "out", "low", 0), lambda meta: meta.update(numerics=elsewhere))
+    assert main(args) == 0  # resumes: both files are read, none is recomputed
+    assert "2 different sets of numeric libraries" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert len(summary["numerics"]) == 2 and elsewhere in summary["numerics"]
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "SkylakeX kernels" in report and "2 different sets" in report
