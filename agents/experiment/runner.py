@@ -128,7 +128,7 @@ def failed_task(spec: ExperimentSpec, group: str, index: int, reason: str) -> Ta
     except Exception:  # the log itself was the trouble: keep the record, without arrays
         arrays = {"times": np.zeros(0), "true_poses": np.zeros((0, 3)), "true_landmarks": np.zeros((0, 2))}
     records = [{"agent": name, "status": f"error: {reason}", "metrics": {}, "diagnostics": {}} for name in spec.agents]
-    return TaskResult(records, arrays)
+    return TaskResult(records, arrays, numerics={})  # made here, not where it failed: no arithmetic to record
 
 
 #: The tasks of a comparison, for the executors.

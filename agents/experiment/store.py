@@ -80,7 +80,8 @@ class TaskResult:
         File name -> text for ``<out>/logs/`` (the tracebacks of failed agents).
     numerics : dict
         The arithmetic of the process that made it (:func:`~agents.experiment.numerics.numerics`; taken where
-        the result is made, which for a Dask task is its worker).
+        the result is made, which for a Dask task is its worker); empty for a task whose worker failed as a
+        whole, whose result the parent makes.
     """
 
     agents: list[dict[str, Any]]
@@ -123,7 +124,7 @@ class TaskRecord:
         ``times``, ``true_poses``, ``true_landmarks`` and ``agent<i>.<name>`` arrays.
     numerics : dict
         The arithmetic the task ran with (:func:`~agents.experiment.numerics.numerics`); empty for a file
-        written before it was recorded.
+        written before it was recorded and for a task whose worker failed as a whole.
     """
 
     group: str

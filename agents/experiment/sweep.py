@@ -330,7 +330,7 @@ def compute_sweep_task(spec: SweepSpec, group: str, index: int) -> TaskResult:
 def failed_sweep_task(spec: SweepSpec, group: str, index: int, reason: str) -> TaskResult:
     """A task whose worker failed as a whole: every plan's status is the reason."""
     records = [{"agent": p, "status": f"error: {reason}", "metrics": {}, "diagnostics": {}} for p in spec.plans]
-    return TaskResult(records, {"duration_s": np.array(math.nan)})
+    return TaskResult(records, {"duration_s": np.array(math.nan)}, numerics={})  # made here: nothing computed
 
 
 #: The tasks of a sweep, for the executors.

@@ -13,7 +13,8 @@ import pytest
 from agents.experiment import ExperimentSpec, SimulatedLogs, run_experiment
 from agents.experiment.compare_cli import main
 from agents.experiment.numerics import distinct_numerics, mixed_numerics_warning, numerics, numerics_lines
-from agents.experiment.store import _checksum, read_task, task_path
+from agents.experiment.runner import failed_task
+from agents.experiment.store import _checksum, read_task, store_result, task_path
 
 threadpoolctl = pytest.importorskip("threadpoolctl")
 
@@ -69,6 +70,9 @@ def test_task_files_record_their_numerics_and_older_files_still_read(tmp_path, t
     older = task_path(tmp_path, "low", 1)
     _rewrite_meta(older, lambda meta: meta.pop("numerics"))  # as written before the record existed
     assert read_task(older, spec).numerics == {}
+    # a worker that failed as a whole computed nothing, and the parent that writes its record may be elsewhere
+    failed = store_result(tmp_path, spec, "low", 0, failed_task(spec, "low", 0, "killed"))
+    assert read_task(failed, spec).numerics == {}
 
 
 def test_a_resumed_experiment_that_mixes_arithmetic_says_so(tmp_path, tiny_scenario, capsys):
