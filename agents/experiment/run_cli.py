@@ -119,7 +119,8 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         print(f"{agent['agent']}: {agent['metrics'].get('wall_time_s', float('nan')):.1f} s", file=sys.stderr)
     log = spec.logs.load(group, index)
     estimators = {agent["agent"]: _entry(agent) for agent in record.agents}
-    header = {"log": log.scenario, "steps": log.n_steps, "scans": log.n_scans, "association": spec.association}
+    header = {"log": log.scenario, "steps": log.n_steps, "scans": log.n_scans, "association": spec.association,
+              "numerics": record.numerics}  # fmt: skip
     atomic_write(args.out / "metrics.json", json_text({**header, "estimators": estimators}))
     if any(a["status"] == "ok" for a in record.agents):
         run_trajectory_figure(record, spec.agents, log.scenario, args.out / "trajectory.png")

@@ -22,6 +22,7 @@ def test_sim_run_writes_metrics_and_picture(tmp_path, tiny_scenario):
     assert fs2["ate_m"] < dead["ate_m"] or fs2["ate_m"] < 0.5
     assert math.isfinite(fs2["aligned_landmark_rmse_m"]) and math.isfinite(fs2["aligned_map_ospa_m"])
     assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
+    assert metrics["numerics"]["numpy"] == np.__version__  # what the run was computed with
 
 
 @pytest.mark.parametrize("fmt", ["tum", "csv"])
