@@ -35,6 +35,9 @@ def _rewrite_meta(path, edit) -> None:
 
 
 def test_numerics_names_this_process_numpy_and_its_blas():
+    import scipy.linalg  # noqa: F401  (scipy's wheel loads its own OpenBLAS, which must not be listed)
+
+    assert len([i for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]) >= 2  # pip's wheels
     record = numerics()
     assert record["numpy"] == np.__version__
     assert len(record["blas"]) == 1  # numpy's own, not every BLAS another package loaded
