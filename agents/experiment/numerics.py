@@ -13,6 +13,7 @@ names them, so a task file records the kernels its run had.
 
 from __future__ import annotations
 
+import importlib
 import json
 import platform
 from importlib.metadata import PackageNotFoundError, version
@@ -32,47 +33,65 @@ def package_version(package: str) -> str | None:
         return None
 
 
-def _numpy_blas() -> list[dict[str, Any]] | None:
-    """numpy's BLAS as threadpoolctl reports it (None without threadpoolctl).
+def _blas() -> list[dict[str, Any]] | None:
+    """numpy's and scipy's BLAS libraries as threadpoolctl reports them (None without threadpoolctl).
 
-    Only numpy's: another package's BLAS (scipy ships its own OpenBLAS) shows up
-    only once that package is imported, so listing every loaded one would make
-    two processes of the same machine look different. Where no library lies in
-    numpy's folders (a numpy linked against a system BLAS), every loaded BLAS
-    library is listed, each once."""
+    numpy's BLAS does the filters' matrix products; scipy's LAPACK is what
+    numba's ``np.linalg`` calls in the compiled kernels (its eigendecompositions).
+    scipy's wheel ships its own OpenBLAS, which is loaded only once
+    ``scipy.linalg`` is imported, so it is imported here: otherwise two
+    processes of one machine would list different libraries. A library that
+    numpy and scipy share (a system BLAS) is listed once, with ``package`` None.
+    """
     try:
         import threadpoolctl
     except ImportError:
         return None
-    numpy_dir = Path(np.__file__).resolve().parent
-    folders = (numpy_dir, numpy_dir.parent / "numpy.libs")
+    try:
+        import scipy.linalg  # noqa: F401  (loads scipy's BLAS)
+    except ImportError:
+        pass
+    folders: dict[str, tuple[Path, ...]] = {}
+    for package in ("numpy", "scipy"):
+        try:
+            init = importlib.import_module(package).__file__
+        except ImportError:
+            continue
+        if init is not None:
+            root = Path(init).resolve().parent
+            folders[package] = (root, root.parent / f"{package}.libs")
+
+    def owner(path: str) -> str | None:
+        resolved = Path(path).resolve()
+        return next((name for name, dirs in folders.items() if any(resolved.is_relative_to(d) for d in dirs)), None)
+
     found = {
-        info["filepath"]: {"library": info.get("internal_api"), "version": info.get("version"),
-                           "architecture": info.get("architecture")}
+        info["filepath"]: {"package": owner(info["filepath"]), "library": info.get("internal_api"),
+                           "version": info.get("version"), "architecture": info.get("architecture")}
         for info in threadpoolctl.threadpool_info()
         if info.get("user_api") == "blas"
     }  # fmt: skip
-    own = [entry for path, entry in found.items() if any(Path(path).resolve().is_relative_to(f) for f in folders)]
-    return own or list(found.values())
+    return sorted(found.values(), key=lambda entry: (entry["package"] or "", str(entry["library"])))
 
 
 def numerics() -> dict[str, Any]:
-    """The arithmetic this process runs with: machine, numpy and numba versions and numpy's BLAS kernels.
+    """The arithmetic this process runs with: machine, numpy and numba versions and the BLAS kernels.
 
     Returns
     -------
     dict
         ``machine`` (``platform.machine()``), ``numpy``, ``numba`` (None when
-        not installed) and ``blas``: numpy's BLAS library, its ``library``,
-        ``version`` and ``architecture`` (the kernel set, e.g. OpenBLAS's
-        ``Haswell``) as threadpoolctl reports them (:func:`_numpy_blas`); None
-        when threadpoolctl is not installed (it comes with the ``numba`` extra).
+        not installed) and ``blas``: per BLAS library of numpy and scipy, the
+        ``package`` whose wheel ships it, its ``library``, ``version`` and
+        ``architecture`` (the kernel set, e.g. OpenBLAS's ``Haswell``), as
+        threadpoolctl reports them (:func:`_blas`); None when threadpoolctl is
+        not installed (it comes with the ``numba`` extra).
     """
     return {
         "machine": platform.machine(),
         "numpy": np.__version__,
         "numba": package_version("numba"),
-        "blas": _numpy_blas(),
+        "blas": _blas(),
     }
 
 
@@ -81,7 +100,11 @@ def _describe(entry: dict[str, Any]) -> str:
     kernels = (
         "BLAS unknown (threadpoolctl not installed)"
         if blas is None
-        else ", ".join(f"{b['library']} {b['version']} ({b['architecture']} kernels)" for b in blas) or "no BLAS"
+        else ", ".join(
+            f"{b.get('package') or 'shared'}'s {b['library']} {b['version']} ({b['architecture']} kernels)"
+            for b in blas
+        )
+        or "no BLAS"
     )
     numba = entry.get("numba") or "not installed"
     return f"{entry.get('machine')}, numpy {entry.get('numpy')}, numba {numba}, {kernels}"

@@ -34,22 +34,28 @@ def _rewrite_meta(path, edit) -> None:
     np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)
 
 
-def test_numerics_names_this_process_numpy_and_its_blas():
-    import scipy.linalg  # noqa: F401  (scipy's wheel loads its own OpenBLAS, which must not be listed)
+def _numerics_of_a_new_process(prelude: str = "", **env: str) -> dict:
+    code = f"{prelude}import json; from agents.experiment.numerics import numerics; print(json.dumps(numerics()))"
+    run = subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)
 
-    assert len([i for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]) >= 2  # pip's wheels
+
+def test_numerics_names_numpy_and_the_blas_of_numpy_and_scipy():
     record = numerics()
     assert record["numpy"] == np.__version__
-    assert len(record["blas"]) == 1  # numpy's own, not every BLAS another package loaded
-    assert record["blas"][0]["architecture"]
+    assert {b["package"] for b in record["blas"]} == {"numpy", "scipy"}  # pip's wheels each ship an OpenBLAS
+    assert all(b["architecture"] for b in record["blas"])
+
+
+def test_numerics_do_not_depend_on_what_the_process_imported_before():
+    assert _numerics_of_a_new_process() == _numerics_of_a_new_process("import scipy.optimize; ")
 
 
 @pytest.mark.skipif(not _numpy_uses_openblas(), reason="OPENBLAS_CORETYPE applies to OpenBLAS only")
-def test_numerics_reports_the_kernels_openblas_was_told_to_use():
-    code = "import json; from agents.experiment.numerics import numerics; print(json.dumps(numerics()))"
-    env = {**os.environ, "OPENBLAS_CORETYPE": "Sandybridge"}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
-    assert json.loads(out)["blas"][0]["architecture"] == "Sandybridge"
+def test_numerics_report_the_kernels_openblas_was_told_to_use():
+    told = _numerics_of_a_new_process(OPENBLAS_CORETYPE="Sandybridge")
+    assert {b["architecture"] for b in told["blas"] if b["library"] == "openblas"} == {"Sandybridge"}
 
 
 def test_distinct_numerics_leaves_out_unrecorded_tasks_and_repeats():
