@@ -40,8 +40,10 @@ def _blas() -> list[dict[str, Any]] | None:
     numba's ``np.linalg`` calls in the compiled kernels (its eigendecompositions).
     scipy's wheel ships its own OpenBLAS, which is loaded only once
     ``scipy.linalg`` is imported, so it is imported here: otherwise two
-    processes of one machine would list different libraries. A library that
-    numpy and scipy share (a system BLAS) is listed once, with ``package`` None.
+    processes of one machine would list different libraries, and a BLAS that
+    another package loaded (a plug-in's) is left out for the same reason. Where
+    numpy and scipy use a system BLAS, outside their folders, every loaded BLAS
+    is listed, each once, with ``package`` None.
     """
     try:
         import threadpoolctl
@@ -71,7 +73,8 @@ def _blas() -> list[dict[str, Any]] | None:
         for info in threadpoolctl.threadpool_info()
         if info.get("user_api") == "blas"
     }  # fmt: skip
-    return sorted(found.values(), key=lambda entry: (entry["package"] or "", str(entry["library"])))
+    entries = [entry for entry in found.values() if entry["package"]] or list(found.values())
+    return sorted(entries, key=lambda entry: (entry["package"] or "", str(entry["library"])))
 
 
 def numerics() -> dict[str, Any]:
