@@ -12,7 +12,13 @@ import pytest
 
 from agents.experiment import ExperimentSpec, SimulatedLogs, run_experiment
 from agents.experiment.compare_cli import main
-from agents.experiment.numerics import distinct_numerics, mixed_numerics_warning, numerics, numerics_lines
+from agents.experiment.numerics import (
+    distinct_numerics,
+    mixed_numerics_warning,
+    numerics,
+    numerics_lines,
+    package_version,
+)
 from agents.experiment.runner import failed_task
 from agents.experiment.store import _checksum, read_task, store_result, task_path
 
@@ -46,6 +52,11 @@ def test_numerics_names_numpy_and_the_blas_of_numpy_and_scipy():
     assert record["numpy"] == np.__version__
     assert {b["package"] for b in record["blas"]} == {"numpy", "scipy"}  # pip's wheels each ship an OpenBLAS
     assert all(b["architecture"] for b in record["blas"])
+
+
+def test_package_version_names_installed_distributions_and_none_for_others():
+    assert package_version("numpy") == np.__version__
+    assert package_version("no-such-distribution-here") is None
 
 
 def test_numerics_do_not_depend_on_what_the_process_imported_before():
