@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -111,3 +112,25 @@ def test_a_resumed_experiment_that_mixes_arithmetic_says_so(tmp_path, tiny_scena
     assert len(summary["numerics"]) == 2 and elsewhere in summary["numerics"]
     report = (tmp_path / "out" / "report.md").read_text()
     assert "SkylakeX kernels" in report and "2 different sets" in report
+
+
+def test_a_sweep_whose_tasks_ran_with_different_arithmetic_says_so(tmp_path):
+    from agents.experiment.store import TaskRecord
+    from agents.experiment.sweep import SweepSpec
+    from agents.experiment.sweep_report import write_sweep_outputs
+
+    spec = SweepSpec(plans=("fastslam2",), noise=("low",), runs=2)
+    here = numerics()
+    elsewhere = {**here, "numpy": "2.0.0"}
+    records = [
+        TaskRecord(group, seed, [{"agent": "fastslam2", "status": "ok", "diagnostics": {},
+                                  "metrics": {"position_error_mean": 1.0 + seed, "landmark_error_mean": 0.5}}],
+                   {}, here if seed == spec.seeds[0] else elsewhere)
+        for group, seed in spec.tasks()
+    ]  # fmt: skip
+    summary = write_sweep_outputs(spec, records, tmp_path)
+    assert summary["numerics"] == distinct_numerics([here, elsewhere]) and len(summary["numerics"]) == 2
+    assert "2 different sets" in (tmp_path / "report.md").read_text()
+    (tmp_path / "one").mkdir()  # the runner makes the output folder before the report is written
+    one = write_sweep_outputs(spec, [dataclasses.replace(r, numerics=here) for r in records], tmp_path / "one")
+    assert one["numerics"] == [here] and "Every task ran with" in (tmp_path / "one" / "report.md").read_text()
