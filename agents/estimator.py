@@ -14,9 +14,11 @@ __all__ = [
     "ESTIMATOR_MEMBERS",
     "Estimator",
     "ReportsDiagnostics",
+    "ReportsLineage",
     "ReportsPartialEstimates",
     "SLAMEstimate",
     "check_observation",
+    "check_scan",
     "missing_members",
 ]
 
@@ -140,6 +142,37 @@ class ReportsPartialEstimates(Protocol):
 
 
 _OBS_KEYS = ("odometry", "ranges", "bearings", "landmark_ids", "mask")
+
+
+@runtime_checkable
+class ReportsLineage(Protocol):
+    """An estimator whose path estimate has a second, non-causal form: the path that its final map was built
+    from (a particle filter's ancestral line, :mod:`agents.fastslam.lineage`). The replay scores it as
+    ``lineage_ate_m`` beside the causal ``path``'s ``ate_m``."""
+
+    def lineage_path(self) -> np.ndarray | None:
+        """Shape like :attr:`Estimator.path`, or None when the estimator was not asked to keep it."""
+        ...
+
+
+def check_scan(landmark_ids: Any, ranges: Any, bearings: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A scan's ids as int64 (K,) and its measurements (K, 2) of (range [m], bearing [rad]).
+
+    Raises
+    ------
+    ValueError
+        For ids that are not integers, lengths that differ or a non-finite measurement.
+    """
+    raw_ids = np.asarray(landmark_ids)
+    if raw_ids.size and not np.issubdtype(raw_ids.dtype, np.integer):
+        raise ValueError(f"landmark_ids must be integers (-1 for unknown), got dtype {raw_ids.dtype}")
+    ids = raw_ids.astype(np.int64).reshape(-1)
+    z = np.stack([np.asarray(ranges, float).reshape(-1), np.asarray(bearings, float).reshape(-1)], axis=-1)
+    if len(ids) != len(z):
+        raise ValueError(f"landmark_ids ({len(ids)}) and ranges/bearings ({len(z)}) differ in length")
+    if not np.all(np.isfinite(z)):
+        raise ValueError("ranges and bearings must be finite")
+    return ids, z
 
 
 def check_observation(obs: Mapping[str, Any]) -> tuple[np.ndarray, float | None, tuple | None]:

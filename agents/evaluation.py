@@ -94,6 +94,8 @@ class Trace:
     association_mode : str
     wall_time_s : float
     diagnostics : dict
+    lineage_path : ndarray, shape (T, 3), optional
+        The path the final map was built from (:class:`agents.estimator.ReportsLineage`), when kept.
     """
 
     path: np.ndarray
@@ -103,6 +105,7 @@ class Trace:
     association_mode: str
     wall_time_s: float
     diagnostics: dict[str, Any]
+    lineage_path: np.ndarray | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,6 +150,9 @@ class RunResult:
         ``landmarks`` [m], and OSPA (cutoff 5 m) [m].
     ate_median_m : float
         Median position error after that alignment [m].
+    lineage_ate_m : float
+        ``ate_m`` of the lineage path (:class:`agents.estimator.ReportsLineage`), under its own alignment
+        (NaN when the estimator kept none).
     alignment : dict
         ``rotation_rad`` and ``shift_m`` of the alignment (empty without truth).
     truth_points : int
@@ -181,6 +187,7 @@ class RunResult:
     landmarks_within_1m: float = float("nan")
     real_time_factor: float = float("nan")
     landmark_nees_mean: float = float("nan")
+    lineage_ate_m: float = float("nan")
 
     @property
     def position_error_mean(self) -> float:
@@ -232,6 +239,7 @@ class RunResult:
             "wall_time_s": self.wall_time_s,
             "ate_m": self.ate_m,
             "ate_median_m": self.ate_median_m,
+            "lineage_ate_m": self.lineage_ate_m,
             "aligned_landmark_rmse_m": self.aligned_landmark_rmse_m,
             "aligned_map_ospa_m": self.aligned_map_ospa_m,
             "map_ospa_m": self.map_ospa,
@@ -342,6 +350,8 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
         aligned["ate_m"] = absolute_trajectory_error(path[has_truth], truth[has_truth])
         aligned["ate_median_m"] = float(np.median(errors))
         aligned["alignment"] = {"rotation_rad": float(math.atan2(rot[1, 0], rot[0, 0])), "shift_m": shift.tolist()}
+        if trace.lineage_path is not None:
+            aligned["lineage_ate_m"] = absolute_trajectory_error(trace.lineage_path[has_truth], truth[has_truth])
     if len(true_lms) and len(est.landmark_means):
         moved = est.landmark_means @ rot.T + shift
         aligned["aligned_map_ospa_m"] = ospa(moved, true_lms)

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from agents.estimator import Estimator, ReportsDiagnostics, ReportsPartialEstimates, missing_members
+from agents.estimator import Estimator, ReportsDiagnostics, ReportsLineage, ReportsPartialEstimates, missing_members
 from agents.evaluation import RunResult, Trace, evaluate, finite_mean
 
 if TYPE_CHECKING:  # the simulator is not loaded to replay a log
@@ -26,6 +26,8 @@ def record(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
     ------
     TypeError
         If ``estimator`` does not implement :class:`agents.Estimator`.
+    ValueError
+        If the estimator's ``lineage_path()`` (:class:`agents.estimator.ReportsLineage`) is not shaped like its path.
     FloatingPointError
         If the estimate becomes non-finite (the estimator diverged).
     """
@@ -64,8 +66,16 @@ def record(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) ->
     path = np.asarray(estimator.path)[-t:]
     if not np.all(np.isfinite(path)):
         raise FloatingPointError("the estimated path has non-finite values")
+    lineage = estimator.lineage_path() if isinstance(estimator, ReportsLineage) else None
+    if lineage is not None:
+        lineage = np.asarray(lineage)[-t:]
+        if lineage.shape != path.shape:
+            raise ValueError(f"lineage_path() must have the path's shape {path.shape}, got {lineage.shape}")
+        if not np.all(np.isfinite(lineage)):
+            raise FloatingPointError("the lineage path has non-finite values")
     diagnostics = estimator.diagnostics() if isinstance(estimator, ReportsDiagnostics) else {}
-    return Trace(path, scan_maps, pose_estimates, estimator.estimate(), estimator.association_mode, wall, diagnostics)
+    final = estimator.estimate()
+    return Trace(path, scan_maps, pose_estimates, final, estimator.association_mode, wall, diagnostics, lineage)
 
 
 def replay(estimator: Estimator, log: EpisodeLog, *, seed: int | None = None) -> RunResult:

@@ -340,6 +340,7 @@ def one_robot(
                         "nearest_landmark_error": wrong_nearest,
                         "measurements_with_truth": measurements,
                         "ate_m": m.get("ate_m"),
+                        "lineage_ate_m": m.get("lineage_ate_m"),  # NaN unless --option keep_lineage=true
                         "landmark_rmse_m": m["aligned_landmark_rmse_m"],  # both after the path's rigid alignment
                         "map_ospa_m": m["aligned_map_ospa_m"],
                         "map_ospa_every_landmark_m": every_landmark_ospa(agent, log, result),

@@ -35,6 +35,7 @@ _METRICS = (
     "real_time_factor",
     "ate_m",
     "ate_median_m",
+    "lineage_ate_m",
     "aligned_landmark_rmse_m",
     "aligned_map_ospa_m",
     "landmarks_within_1m",

@@ -27,15 +27,16 @@ from typing import Any
 
 import numpy as np
 
-from agents.estimator import SLAMEstimate, check_observation
+from agents.estimator import SLAMEstimate, check_observation, check_scan
 from agents.fastslam.association import LATE, NEW, UPDATE, Association, Decision, association_type
 from agents.fastslam.backend import compiled_steps
 from agents.fastslam.kim import AugmentedUnscentedProposal
 from agents.fastslam.landmarks import initialise_landmarks, scan_nis, update_landmarks
+from agents.fastslam.lineage import Lineage
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
 from agents.fastslam.proposal import GWIProposal, MotionSampling, PoseStep
-from agents.fastslam.resampling import maybe_resample
+from agents.fastslam.resampling import maybe_resample, most_probable
 from agents.fastslam.settings import FastSLAMSettings
 from agents.models import measurement_noise_at
 
@@ -120,6 +121,7 @@ class FastSLAM:
         self.particles = ParticleSet.start(self.n_particles, pose, self.settings.landmark_capacity)
         self._weights: np.ndarray | None = None  # normalised, cached between scans
         self._path = [pose.copy()]
+        self._lineage = Lineage(self.particles.poses) if self.settings.keep_lineage else None
         self.resample_count = 0
         self.ess_history: list[float] = []
         self.nis_history: list[float] = []
@@ -158,27 +160,19 @@ class FastSLAM:
         if dt > 0:
             self.pose_step.predict(ps, control, dt, self.rng)
         if record:
-            self._path.append(self._pose_mean(ps))
+            self._record_step(ps)
 
     def update(self, landmark_ids: np.ndarray, ranges: np.ndarray, bearings: np.ndarray) -> None:
         """Incorporate one scan: association, proposal update, weight, sampling, landmark steps, resampling."""
         ps = self._require_reset()
-        raw_ids = np.asarray(landmark_ids)
-        if raw_ids.size and not np.issubdtype(raw_ids.dtype, np.integer):
-            raise ValueError(f"landmark_ids must be integers (-1 for unknown), got dtype {raw_ids.dtype}")
-        ids = raw_ids.astype(np.int64).reshape(-1)
-        z = np.stack([np.asarray(ranges, float).reshape(-1), np.asarray(bearings, float).reshape(-1)], axis=-1)
-        if len(ids) != len(z):
-            raise ValueError(f"landmark_ids ({len(ids)}) and ranges/bearings ({len(z)}) differ in length")
-        if not np.all(np.isfinite(z)):
-            raise ValueError("ranges and bearings must be finite")
+        ids, z = check_scan(landmark_ids, ranges, bearings)
         self.measurement_model.check_measurements(z)
         predicted = (ps.poses.copy(), ps.pose_covs.copy())
         scan = self.association.begin_scan(ps, ids, z, predicted[1])
         if len(scan.z):
             self._update_scan(ps, scan, predicted)
             self._weights = None
-        self._path.append(self._pose_mean(ps))
+        self._record_step(ps)
 
     def estimate(self) -> SLAMEstimate:
         """Weighted pose and map summary of the particle set."""
@@ -204,6 +198,13 @@ class FastSLAM:
         if self.particles is None:
             return np.zeros((0, 3))
         return np.asarray(self._path)
+
+    def lineage_path(self) -> np.ndarray | None:
+        """The ancestral path of the most probable particle (whose map an ML estimate reports), shape (T + 1, 3)
+        like :attr:`path` (:mod:`agents.fastslam.lineage`); None without ``keep_lineage=True`` or before reset."""
+        if self.particles is None or self._lineage is None:
+            return None
+        return self._lineage.path(most_probable(self._normalised_weights(self.particles)))
 
     def diagnostics(self) -> dict[str, Any]:
         """Resampling count, N_eff and NIS at each scan (:func:`~agents.fastslam.landmarks.scan_nis`), covariance
@@ -266,15 +267,23 @@ class FastSLAM:
             raise FloatingPointError(f"{self.name}: non-finite particle log-weights after a scan")
         ps.log_weights -= ps.log_weights.max()  # keep them near 0; only differences matter
         scan.close(nis)
-        ess, resampled = maybe_resample(ps, self.rng, self.settings.resample_threshold, self.settings.resampler)
+        ess, indices = maybe_resample(ps, self.rng, self.settings.resample_threshold, self.settings.resampler)
         self.ess_history.append(ess)
-        self.resample_count += int(resampled)
+        self.resample_count += indices is not None
+        if indices is not None and self._lineage is not None:
+            self._lineage.resampled(indices)
 
     def _normalised_weights(self, ps: ParticleSet) -> np.ndarray:
         # the weights change only in a scan (or at reset): normalise them once per scan, not per step
         if self._weights is None:
             self._weights = ps.weights()
         return self._weights
+
+    def _record_step(self, ps: ParticleSet) -> None:
+        """Append the pose estimate to the path (and the particles' poses to the lineage) after a step."""
+        self._path.append(self._pose_mean(ps))
+        if self._lineage is not None:
+            self._lineage.record(ps.poses)
 
     def _pose_mean(self, ps: ParticleSet) -> np.ndarray:
         weights = self._normalised_weights(ps)

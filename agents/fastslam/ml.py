@@ -13,6 +13,7 @@ from agents.fastslam.drift import RevisitDrift
 from agents.fastslam.existence import ExistenceCounters
 from agents.fastslam.ml_scan import MLScan
 from agents.fastslam.particles import ParticleSet
+from agents.fastslam.resampling import most_probable
 from agents.gwi.gaussian import LOG_2PI, loglik_from_mahalanobis_2d, mahalanobis_2d, wrapped_difference
 from agents.models import RangeBearingModel, measurement_noise_at, noise_grows_with_range
 
@@ -209,7 +210,7 @@ class MaximumLikelihoodAssociation:
         ``report_detection_share`` of the scans that matched them or missed them in view). Particles whose weights tie
         with the largest to a relative 1e-9 (resampled copies, which the backends' rounding alone can
         separate) go to the lowest index."""
-        best = int(np.flatnonzero(weights >= weights.max() * (1.0 - 1e-9))[0])
+        best = most_probable(weights)
         slots, means, covs = ps.map_around(best, weights, self.gate_accept)
         keep = np.ones(len(slots), dtype=bool)
         if self.report_after > 0:

@@ -10,6 +10,7 @@ __all__ = [
     "RESAMPLERS",
     "effective_sample_size",
     "maybe_resample",
+    "most_probable",
     "normalise_log_weights",
     "stratified_resample",
     "systematic_resample",
@@ -64,15 +65,23 @@ RESAMPLERS: dict[str, Callable[[np.ndarray, np.random.Generator], np.ndarray]] =
 
 def maybe_resample(
     ps: object, rng: np.random.Generator, threshold: float, resampler: str = "systematic"
-) -> tuple[float, bool]:
-    """Resample the particle set ``ps`` in place when N_eff < ``threshold`` * N; return (N_eff before, resampled).
+) -> tuple[float, np.ndarray | None]:
+    """Resample the particle set ``ps`` in place when N_eff < ``threshold`` * N; return N_eff before it and the
+    drawn indices (None when it did not resample).
 
     The resampler draws indices, and ``ps.take`` copies the particles with
     fancy indexing (no two particles share memory) and resets the weights.
     """
     w = ps.weights()  # type: ignore[attr-defined]
     ess = effective_sample_size(w)
-    resampled = ess < threshold * len(w)
-    if resampled:
-        ps.take(RESAMPLERS[resampler](w, rng))  # type: ignore[attr-defined]
-    return ess, resampled
+    if ess >= threshold * len(w):
+        return ess, None
+    indices = RESAMPLERS[resampler](w, rng)
+    ps.take(indices)  # type: ignore[attr-defined]
+    return ess, indices
+
+
+def most_probable(weights: np.ndarray) -> int:
+    """The index of the largest weight; weights that tie with it to a relative 1e-9 (resampled copies, which
+    the backends' rounding alone can separate) go to the lowest index."""
+    return int(np.flatnonzero(weights >= weights.max() * (1.0 - 1e-9))[0])

@@ -203,9 +203,8 @@ class FastSLAMSettings:
         ``benchmarks/bench_association.py`` and 9.3 on Victoria Park, 250-362
         in the 10-lap ML runs that drifted 50-75 m without
         ``revisit_inflation``. On UTIAS MRCLAM, whose ML maps merge landmarks,
-        21-640. ``inf`` turns it off and saves the NIS's
-        cost (a two-lap paper41 hybrid run with ML association, 100
-        particles: 3.83 s without, 4.16 s with).
+        21-640. ``inf`` turns it off and saves the NIS's cost (a two-lap paper41
+        hybrid run with ML association, 100 particles: 3.83 s without, 4.16 s with).
     backend : {"numba", "numpy"}
         Where the slots' arithmetic runs: compiled kernels (the default when
         numba is installed) or the numpy reference; both draw the same random
@@ -214,6 +213,10 @@ class FastSLAMSettings:
         Record each scan's NIS in ``diagnostics()["nis"]``
         (:meth:`agents.fastslam.FastSLAM._scan_nis`); off by default because it
         costs a batched linearisation per scan. The experiment commands turn it on.
+    keep_lineage : bool
+        Keep every particle's pose after each step and the resamplings, for
+        :meth:`agents.fastslam.FastSLAM.lineage_path` (:mod:`agents.fastslam.lineage`;
+        24 bytes per particle and step, so off by default).
     """
 
     motion_model: MotionModel
@@ -246,6 +249,7 @@ class FastSLAMSettings:
     divergence_nis: float = 200.0
     backend: str = dataclasses.field(default_factory=default_backend)
     record_nis: bool = False
+    keep_lineage: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:

@@ -153,9 +153,10 @@ def test_resampled_particles_share_no_arrays():
     est.particles.landmark_means[:, 0] = np.arange(50)[:, None]
     est.particles.exists[:, 0] = True
     before = est.particles.landmark_means
-    ess, resampled = maybe_resample(est.particles, np.random.default_rng(0), 1.0)
+    ess, indices = maybe_resample(est.particles, np.random.default_rng(0), 1.0)
     ps = est.particles
-    assert resampled and ess < 1.01 and np.all(ps.log_weights == 0.0)  # one particle carried the weight; weights reset
+    assert ess < 1.01 and np.all(ps.log_weights == 0.0)  # one particle carried the weight; weights reset
+    np.testing.assert_array_equal(indices, 7)  # the drawn indices are returned
     np.testing.assert_array_equal(ps.landmark_means[:, 0, 0], 7.0)
     assert not np.shares_memory(ps.landmark_means, before)
     ps.landmark_means[0, 0] = [-1.0, -1.0]

@@ -103,6 +103,17 @@ def test_slam_run_takes_plug_ins_and_options_like_slam_compare(tmp_path, tiny_sc
     assert metrics["fastslam2"]["status"] == "ok"
 
 
+def test_kept_lineage_is_scored_in_metrics_json(tmp_path, tiny_scenario):
+    out = tmp_path / "run"
+    code = main(["--scenario", tiny_scenario, "--compare", "deadreckoning", "fastslam2", "--particles", "10",
+                 "--option", "keep_lineage=true", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())["estimators"]
+    fs2 = metrics["fastslam2"]
+    assert 0 < fs2["lineage_ate_m"] < 1.0 and fs2["lineage_ate_m"] != fs2["ate_m"]
+    assert "lineage_ate_m" not in metrics["deadreckoning"]  # it keeps no lineage: left out, as undefined metrics are
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
