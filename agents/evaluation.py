@@ -153,6 +153,8 @@ class RunResult:
     lineage_ate_m : float
         ``ate_m`` of the lineage path (:class:`agents.estimator.ReportsLineage`), under its own alignment
         (NaN when the estimator kept none).
+    lineage_path : ndarray, shape (T, 3), optional
+        That path (None when the estimator kept none).
     alignment : dict
         ``rotation_rad`` and ``shift_m`` of the alignment (empty without truth).
     truth_points : int
@@ -188,6 +190,7 @@ class RunResult:
     real_time_factor: float = float("nan")
     landmark_nees_mean: float = float("nan")
     lineage_ate_m: float = float("nan")
+    lineage_path: np.ndarray | None = None
 
     @property
     def position_error_mean(self) -> float:
@@ -384,5 +387,6 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
         truth_points=int(has_truth.sum()),
         real_time_factor=float((log.times[-1] - log.start_time) / max(trace.wall_time_s, 1e-9)),
         landmark_nees_mean=landmark_nees,
+        lineage_path=trace.lineage_path,
         **aligned,
     )

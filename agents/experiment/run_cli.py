@@ -3,7 +3,8 @@
 Writes ``metrics.json`` (one entry per agent), ``trajectory.png`` (paths and
 maps over the ground truth, each after its rigid alignment) and the task's run
 file, and prints a table; with ``--export tum|csv`` also each agent's path and
-map and the truth in ``<out>/export/`` (:mod:`agents.export`, for evo). Takes the same agents (built-in, baselines,
+map and the truth in ``<out>/export/`` (:mod:`agents.export`, for evo), and with ``--option keep_lineage=true``
+each FastSLAM agent's lineage path as ``<agent>_lineage``. Takes the same agents (built-in, baselines,
 plug-ins) and estimator options as ``slam-compare``. Exit code 0 on success,
 1 if an agent failed, 2 for bad options or an unreadable dataset.
 """
@@ -85,6 +86,8 @@ def _export(record: Any, log: Any, folder: Path, fmt: str) -> None:
         key = f"agent{position}."
         landmarks = tuple(arrays[key + part] for part in ("landmark_ids", "landmark_means", "landmark_covs"))
         export_run(folder, agent["agent"], arrays["times"], arrays[key + "path"], landmarks, fmt)
+        if key + "lineage_path" in arrays:  # --option keep_lineage=true
+            export_run(folder, f"{agent['agent']}_lineage", arrays["times"], arrays[key + "lineage_path"], None, fmt)
     export_log_truth(folder, log, fmt)
 
 

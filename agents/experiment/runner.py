@@ -105,6 +105,8 @@ def compute_task(spec: ExperimentSpec, group: str, index: int) -> TaskResult:
                     f"agent{position}.nees_times": result.nees_times,
                 }
             )
+            if result.lineage_path is not None:  # keep_lineage: the path the final map was built from
+                arrays[f"agent{position}.lineage_path"] = result.lineage_path
             nis = np.asarray(result.diagnostics.get("nis", []), dtype=np.float64)
             if nis.size and nis.size == log.n_scans:  # one value per scan: the NIS over time
                 arrays[f"agent{position}.nis"] = nis

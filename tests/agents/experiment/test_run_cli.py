@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from agents.experiment.run_cli import main
+from agents.metrics import absolute_trajectory_error
 
 
 def test_sim_run_writes_metrics_and_picture(tmp_path, tiny_scenario):
@@ -103,15 +104,18 @@ def test_slam_run_takes_plug_ins_and_options_like_slam_compare(tmp_path, tiny_sc
     assert metrics["fastslam2"]["status"] == "ok"
 
 
-def test_kept_lineage_is_scored_in_metrics_json(tmp_path, tiny_scenario):
+def test_kept_lineage_is_scored_in_metrics_json_and_exported(tmp_path, tiny_scenario):
     out = tmp_path / "run"
     code = main(["--scenario", tiny_scenario, "--compare", "deadreckoning", "fastslam2", "--particles", "10",
-                 "--option", "keep_lineage=true", "--out", str(out)])  # fmt: skip
+                 "--option", "keep_lineage=true", "--export", "tum", "--out", str(out)])  # fmt: skip
     assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())["estimators"]
     fs2 = metrics["fastslam2"]
     assert 0 < fs2["lineage_ate_m"] < 1.0 and fs2["lineage_ate_m"] != fs2["ate_m"]
     assert "lineage_ate_m" not in metrics["deadreckoning"]  # it keeps no lineage: left out, as undefined metrics are
+    lineage, truth = (np.loadtxt(out / "export" / f"{name}.tum") for name in ("fastslam2_lineage", "truth"))
+    assert lineage.shape == truth.shape and not (out / "export" / "deadreckoning_lineage.tum").exists()
+    assert absolute_trajectory_error(lineage[:, 1:3], truth[:, 1:3]) == pytest.approx(fs2["lineage_ate_m"], rel=1e-6)
 
 
 @pytest.mark.parametrize(
