@@ -29,10 +29,13 @@ _EXPORTS = {
     "FastSLAMSettings": "agents.fastslam",
     "Plan": "agents.fastslam",
     "ReportsDiagnostics": "agents.estimator",
+    "ReportsLineage": "agents.estimator",
+    "ReportsPartialEstimates": "agents.estimator",
     "RunResult": "agents.evaluation",
     "SLAMEstimate": "agents.estimator",
     "build": "agents.fastslam",
     "check_observation": "agents.estimator",
+    "check_scan": "agents.estimator",
     "for_log": "agents.fastslam",
     "make": "agents.fastslam",
     "settings_for": "agents.fastslam",
@@ -48,10 +51,13 @@ __all__ = [
     "FastSLAMSettings",
     "Plan",
     "ReportsDiagnostics",
+    "ReportsLineage",
+    "ReportsPartialEstimates",
     "RunResult",
     "SLAMEstimate",
     "build",
     "check_observation",
+    "check_scan",
     "for_log",
     "gwi",
     "make",
@@ -63,7 +69,15 @@ __all__ = [
 if TYPE_CHECKING:
     from agents import gwi, models
     from agents.baselines import DeadReckoning
-    from agents.estimator import Estimator, ReportsDiagnostics, SLAMEstimate, check_observation
+    from agents.estimator import (
+        Estimator,
+        ReportsDiagnostics,
+        ReportsLineage,
+        ReportsPartialEstimates,
+        SLAMEstimate,
+        check_observation,
+        check_scan,
+    )
     from agents.evaluation import RunResult
     from agents.fastslam import PRESETS, SLOTS, FastSLAM, FastSLAMSettings, Plan, build, for_log, make, settings_for
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import shutil
 import subprocess
@@ -23,6 +24,19 @@ def test_every_use_has_a_tutorial_page():
     assert {p.stem for p in TUTORIALS} == {"environment", "plugin-estimator", "comparison", "real-data"}
     nav = (ROOT / "mkdocs.yml").read_text()
     assert all(f"tutorials/{p.name}" in nav for p in TUTORIALS)
+
+
+def test_every_agents_name_in_the_docs_exists():
+    import agents
+
+    pages = [*TUTORIALS, ROOT / "README.md"]
+    names = {m for page in pages for m in re.findall(r"`agents\.([A-Za-z_]\w*)", page.read_text())}
+    assert {"ReportsLineage", "ReportsPartialEstimates", "check_scan"} <= names  # the check reads them
+
+    def exists(name: str) -> bool:  # a public name of the package, or one of its modules
+        return hasattr(agents, name) or importlib.util.find_spec(f"agents.{name}") is not None
+
+    assert [n for n in sorted(names) if not exists(n)] == []
 
 
 @pytest.mark.slow
