@@ -46,6 +46,8 @@ class Lineage:
 
     def record(self, poses: np.ndarray) -> None:
         """Append the particles' poses after a step (after the scan's resampling, if any)."""
+        if np.shape(poses) != self._poses.shape[1:]:
+            raise ValueError(f"poses must have shape {self._poses.shape[1:]}, got {np.shape(poses)}")
         if self._length == len(self._poses):  # double the store: appends stay amortised O(N)
             self._poses = np.concatenate([self._poses, np.empty_like(self._poses)])
         self._poses[self._length] = poses
