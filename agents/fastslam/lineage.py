@@ -56,8 +56,11 @@ class Lineage:
     def resampled(self, indices: np.ndarray) -> None:
         """Note that the particles were replaced by copies of ``particles[indices]`` since the last record."""
         indices = np.asarray(indices, dtype=np.int64)
-        if indices.shape != self._poses.shape[1:2]:
-            raise ValueError(f"indices must have shape ({self._poses.shape[1]},), got {indices.shape}")
+        n = self._poses.shape[1]
+        if indices.shape != (n,):
+            raise ValueError(f"indices must have shape ({n},), got {indices.shape}")
+        if indices.min() < 0 or indices.max() >= n:
+            raise ValueError(f"indices must be particle indices in [0, {n}), got {indices.min()}..{indices.max()}")
         self._resamplings.append((self._length, indices.copy()))
 
     def path(self, particle: int) -> np.ndarray:

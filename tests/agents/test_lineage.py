@@ -52,6 +52,7 @@ def test_lineage_by_hand():
         (lambda: Lineage(np.zeros((4, 2))), "poses must have shape"),
         (lambda: Lineage(np.zeros((4, 3))).resampled(np.zeros(3, dtype=int)), r"indices must have shape \(4,\)"),
         (lambda: Lineage(np.zeros((4, 3))).record(np.zeros((5, 3))), r"poses must have shape \(4, 3\)"),
+        (lambda: Lineage(np.zeros((4, 3))).resampled(np.array([0, 1, 2, 4])), r"indices in \[0, 4\), got 0..4"),
         (lambda: Lineage(np.zeros((4, 3))).path(4), r"particle must be an index in \[0, 4\)"),
     ],
 )
