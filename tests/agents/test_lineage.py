@@ -130,3 +130,9 @@ def test_replay_rejects_a_lineage_of_another_shape(paper41_log):
     est = _BadLineage(agents.make("fastslam2", paper41_log, n_particles=5, seed=1))
     with pytest.raises(ValueError, match="lineage_path\\(\\) must have the path's shape"):
         record(est, paper41_log)
+
+
+def test_check_scan_gives_int64_ids_and_range_bearing_pairs():
+    ids, z = agents.check_scan(np.array([3, -1], dtype=np.int32), [1.5, 2.0], [0.1, -0.2])
+    assert ids.dtype == np.int64 and ids.tolist() == [3, -1]
+    np.testing.assert_array_equal(z, [[1.5, 0.1], [2.0, -0.2]])
