@@ -153,6 +153,9 @@ class RunResult:
     lineage_ate_m : float
         ``ate_m`` of the lineage path (:class:`agents.estimator.ReportsLineage`), under its own alignment
         (NaN when the estimator kept none).
+    lineage_position_error_mean : float
+        ``position_error_mean`` of the lineage path: its unaligned time-mean position error [m] (NaN when
+        the estimator kept none, or the truth is in another frame).
     lineage_path : ndarray, shape (T, 3), optional
         That path (None when the estimator kept none).
     alignment : dict
@@ -190,6 +193,7 @@ class RunResult:
     real_time_factor: float = float("nan")
     landmark_nees_mean: float = float("nan")
     lineage_ate_m: float = float("nan")
+    lineage_position_error_mean: float = float("nan")
     lineage_path: np.ndarray | None = None
 
     @property
@@ -243,6 +247,7 @@ class RunResult:
             "ate_m": self.ate_m,
             "ate_median_m": self.ate_median_m,
             "lineage_ate_m": self.lineage_ate_m,
+            "lineage_position_error_mean": self.lineage_position_error_mean,
             "aligned_landmark_rmse_m": self.aligned_landmark_rmse_m,
             "aligned_map_ospa_m": self.aligned_map_ospa_m,
             "map_ospa_m": self.map_ospa,
@@ -364,10 +369,14 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
         if mapped.any():
             error = landmarks[mapped] @ rot.T + shift - true_lms[mapped]
             aligned["aligned_landmark_rmse_m"] = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
+    lineage_error_mean = float("nan")
     if same_frame:
         position_error = np.linalg.norm(path[:, :2] - log.true_poses[:, :2], axis=1)
         landmark_error = _landmark_error_series(log, trace, by_id)
         map_ospa = ospa(est.landmark_means, true_lms) if len(true_lms) else float("nan")
+        if trace.lineage_path is not None:
+            lineage_error = np.linalg.norm(trace.lineage_path[:, :2] - log.true_poses[:, :2], axis=1)
+            lineage_error_mean = finite_mean(lineage_error)
     else:
         position_error = np.full(log.n_steps, np.nan)
         landmark_error = np.full(log.n_steps, np.nan)
@@ -388,5 +397,6 @@ def evaluate(log: Any, trace: Trace) -> RunResult:
         real_time_factor=float((log.times[-1] - log.start_time) / max(trace.wall_time_s, 1e-9)),
         landmark_nees_mean=landmark_nees,
         lineage_path=trace.lineage_path,
+        lineage_position_error_mean=lineage_error_mean,
         **aligned,
     )

@@ -4,7 +4,8 @@ Runs the README's reference comparison (``slam-compare --agents fastslam1 fastsl
 hybrid gtsam-batch gtsam-isam2 --runs 10``, paper41 at low and high noise, 100 particles, the same seeds)
 with ``--option keep_lineage=true``, and reads back from its run files each filter's time-averaged
 position error (unaligned, the table's metric) for the causal path and for the lineage path
-(:meth:`agents.fastslam.FastSLAM.lineage_path`), beside the two smoothers'. ``ratio_to_batch`` is run
+(:meth:`agents.fastslam.FastSLAM.lineage_path`; the metrics ``position_error_mean`` and
+``lineage_position_error_mean``), beside the two smoothers'. ``ratio_to_batch`` is run
 by run: a filter's error over ``gtsam-batch``'s on the same log.
 
 Needs the ``reference`` extra (GTSAM). Run: ``python benchmarks/bench_lineage.py [--runs 10] [--jobs 2]
@@ -26,11 +27,6 @@ from agents.experiment.store import read_task, task_path
 FILTERS = ("fastslam1", "fastslam2", "ufastslam", "cfastslam", "hybrid")
 SMOOTHERS = ("gtsam-batch", "gtsam-isam2")
 NOISE = ("low", "high")
-
-
-def mean_position_error(path: np.ndarray, truth: np.ndarray) -> float:
-    """Time-averaged unaligned ||(x, y)_est - (x, y)_true|| [m] (``RunResult.position_error_mean``)."""
-    return float(np.mean(np.linalg.norm(path[:, :2] - truth[:, :2], axis=1)))
 
 
 def summarise(rows: list[dict], agent: str) -> dict:
@@ -60,14 +56,13 @@ def main(runs: int = 10, jobs: int = 2, name: str = "lineage_paper41") -> dict:
             rows = []
             for seed in range(runs):
                 rec = read_task(task_path(out, noise, seed))
-                truth = rec.arrays["true_poses"]
                 batch = rec.agents[agents.index("gtsam-batch")]["metrics"]["position_error_mean"]
                 row: dict = {"seed": seed}
                 for position, agent in enumerate(agents):
-                    row[agent] = {"path": rec.agents[position]["metrics"]["position_error_mean"]}
-                    lineage = rec.array(position, "lineage_path")
-                    if lineage is not None:
-                        row[agent]["lineage"] = mean_position_error(lineage, truth)
+                    metrics = rec.agents[position]["metrics"]
+                    row[agent] = {"path": metrics["position_error_mean"]}
+                    if np.isfinite(metrics.get("lineage_position_error_mean", np.nan)):  # the filters keep one
+                        row[agent]["lineage"] = metrics["lineage_position_error_mean"]
                     row[agent]["ratio_to_batch"] = {k: v / batch for k, v in row[agent].items()}
                 rows.append(row)
             result["noise"][noise] = {"summary": {agent: summarise(rows, agent) for agent in agents}, "runs": rows}

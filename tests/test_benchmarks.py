@@ -291,11 +291,7 @@ def test_association_audit_counts_which_landmark_each_update_went_to(paper41_log
 
 
 def test_lineage_benchmark_summarises_errors_and_ratios_to_the_batch_smoother():
-    from bench_lineage import mean_position_error, summarise
-
-    truth = np.zeros((4, 3))
-    path = np.array([[3.0, 4, 9], [0, 0, 0], [0, 1, 0], [0, 0, 2]])
-    assert mean_position_error(path, truth) == 1.5  # (5 + 0 + 1 + 0) / 4: the headings are ignored
+    from bench_lineage import summarise
 
     def row(path, lineage, batch):
         return {"hybrid": {"path": path, "lineage": lineage, "ratio_to_batch": {"path": path / batch,
@@ -308,3 +304,4 @@ def test_lineage_benchmark_summarises_errors_and_ratios_to_the_batch_smoother():
     assert hybrid["path_ratio_to_batch_mean"] == 2.0 and hybrid["lineage_ratio_to_batch_mean"] == 3.5  # run by run
     assert hybrid["lineage_lower_in"] == 1
     assert summarise(rows, "gtsam-batch") == {"path_mean_m": 0.75, "path_ratio_to_batch_mean": 1.0}  # keeps no lineage
+

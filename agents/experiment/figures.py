@@ -74,6 +74,9 @@ def _trajectory_figure(spec: ExperimentSpec, record: TaskRecord) -> Figure:
         if path is None:
             continue
         (line,) = ax.plot(path[:, 0], path[:, 1], lw=1, label=f"{name} path")
+        lineage = record.array(i, "lineage_path")
+        if lineage is not None:  # keep_lineage: the path the final map was built from
+            ax.plot(lineage[:, 0], lineage[:, 1], "--", color=line.get_color(), lw=1, label=f"{name} lineage")
         ids = record.array(i, "landmark_ids")
         covs = record.array(i, "landmark_covs")
         means = record.array(i, "landmarks")
@@ -180,6 +183,10 @@ def write_figures(spec: ExperimentSpec, records: list[TaskRecord], out: Path) ->
 
 def run_trajectory_figure(record: TaskRecord, agents: tuple[str, ...], title: str, path: Path) -> None:
     """Paths and maps of one task over its ground truth, in the truth's frame after each run's alignment."""
+    _save(_aligned_trajectory_figure(record, agents, title), path)
+
+
+def _aligned_trajectory_figure(record: TaskRecord, agents: tuple[str, ...], title: str) -> Figure:
     fig = Figure(figsize=(8, 8))
     ax = fig.subplots()
     truth = record.arrays["true_poses"][:, :2]
@@ -194,14 +201,18 @@ def run_trajectory_figure(record: TaskRecord, agents: tuple[str, ...], title: st
         p, m = record.array(i, "path"), record.array(i, "landmark_means")
         if entry["status"] != "ok" or p is None:
             continue
-        p = p[:, :2]
+        lineage = record.array(i, "lineage_path")
+        p, lineage = p[:, :2], (lineage[:, :2] if lineage is not None else None)
         alignment = entry.get("alignment")
-        if alignment:
+        if alignment:  # the path's alignment for the lineage too: the two stay as the estimator related them
             a = alignment["rotation_rad"]
             rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
             shift = np.asarray(alignment["shift_m"])
             p, m = p @ rot.T + shift, (m @ rot.T + shift if m is not None and len(m) else m)
+            lineage = lineage @ rot.T + shift if lineage is not None else None
         (line,) = ax.plot(p[:, 0], p[:, 1], lw=0.8, label=f"{name} path")
+        if lineage is not None:
+            ax.plot(lineage[:, 0], lineage[:, 1], "--", color=line.get_color(), lw=0.8, label=f"{name} lineage")
         if m is not None and len(m):
             ax.plot(m[:, 0], m[:, 1], "+", color=line.get_color(), ms=5, label=f"{name} map ({len(m)})")
     ax.set_aspect("equal")
@@ -210,4 +221,4 @@ def run_trajectory_figure(record: TaskRecord, agents: tuple[str, ...], title: st
     ax.set_title(f"{title}: estimates aligned to the ground truth")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    return fig

@@ -11,14 +11,14 @@ from typing import Any
 
 import numpy as np
 
-from agents.evaluation import finite_mean
 from agents.experiment.files import atomic_write, json_text
-from agents.experiment.numerics import distinct_numerics, numerics_lines
+from agents.experiment.numerics import numerics_lines
 from agents.experiment.spec import ExperimentSpec
-from agents.experiment.stats import bootstrap_ci, paired_difference, runs_needed
+from agents.experiment.stats import paired_difference, runs_needed
 from agents.experiment.store import TaskRecord
+from agents.experiment.summary import REFERENCE, per_agent_values, position_metric, summarise
 
-__all__ = ["summarise", "write_outputs"]
+__all__ = ["write_outputs"]
 
 CSV_FIELDS = (
     "noise",
@@ -34,31 +34,11 @@ CSV_FIELDS = (
     "covariance_repairs",
     "status",
 )
-BOOTSTRAP_SEED = 20_240_601
 HYBRID = "hybrid"
-#: The causal smoothing reference (:mod:`agents.reference`): with it among the agents, every agent's path
-#: error is also given as a ratio to its error on the same log.
-REFERENCE = "gtsam-isam2"
 #: The smoothing references: the answer FastSLAM approximates, not a competitor; the claim leaves them out.
 SMOOTHERS = ("gtsam-isam2", "gtsam-batch")
 #: Fewer runs than this per noise level give no verdict: a paired interval from so few runs says little.
 MIN_VERDICT_RUNS = 10
-
-
-def _per_agent(records: list[TaskRecord], noise: str, index: int, metric: str) -> np.ndarray:
-    """One value per run of ``noise`` (NaN for failed runs), in seed order."""
-    values = []
-    for rec in records:
-        if rec.group != noise:
-            continue
-        entry = rec.agents[index]
-        values.append(entry["metrics"].get(metric, math.nan) if entry["status"] == "ok" else math.nan)
-    return np.asarray(values, dtype=np.float64)
-
-
-def _median(values: np.ndarray) -> float:
-    finite = values[np.isfinite(values)]
-    return float(np.median(finite)) if finite.size else math.nan
 
 
 def consistency_section(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
@@ -101,75 +81,6 @@ def consistency_section(spec: ExperimentSpec, summary: dict[str, Any]) -> list[s
 def _or_dash(value: float, digits: int = 2) -> str:
     """A number, or '-' where an agent does not report it (the smoothing reference records no NIS)."""
     return f"{value:.{digits}f}" if math.isfinite(value) else "-"
-
-
-def position_metric(spec: ExperimentSpec) -> tuple[str, str, str]:
-    """(stored metric, summary key stem, label) of the path error this experiment is summarised by.
-
-    Unaligned time-mean error for logs whose truth is in the estimator's frame;
-    the ATE after a rigid alignment for logs whose truth is not (Victoria Park's GPS)."""
-    if spec.aligned:
-        return "ate_m", "ate", "ATE after alignment"
-    return "position_error_mean", "position_error", "position error"
-
-
-def summarise(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, Any]:
-    """The ``summary.json`` document (README: "What slam-compare writes")."""
-    ci = {"seed": BOOTSTRAP_SEED}
-    runs_done = {n: sum(r.group == n for r in records) for n in spec.groups}
-    summary: dict[str, Any] = {
-        "scenario": spec.logs.label,
-        "position_metric": position_metric(spec)[0],
-        "particles": spec.particles,
-        "runs": min(runs_done.values()) if runs_done else 0,
-        "noise": {},
-        "numerics": distinct_numerics([r.numerics for r in records]),
-    }
-    metric, stem, _ = position_metric(spec)
-    for noise in spec.groups:
-        per_agent = {}
-        for i, name in enumerate(spec.agents):
-            pos = _per_agent(records, noise, i, metric)
-            lm = _per_agent(records, noise, i, "landmark_error_mean")
-            per_agent[name] = {
-                f"{stem}_mean": finite_mean(pos),
-                f"{stem}_ci95": list(bootstrap_ci(pos, **ci)),
-                "landmark_error_mean": finite_mean(lm),
-                "landmark_error_ci95": list(bootstrap_ci(lm, **ci)),
-                "nees_mean": finite_mean(_per_agent(records, noise, i, "nees_mean")),
-                "nees_median": _median(_per_agent(records, noise, i, "nees_median")),
-                "landmark_nees_mean": finite_mean(_per_agent(records, noise, i, "landmark_nees_mean")),
-                "nis_mean": finite_mean(_per_agent(records, noise, i, "nis_mean")),
-                "nis_median": _median(_per_agent(records, noise, i, "nis_median")),
-                "wall_time_s_mean": finite_mean(_per_agent(records, noise, i, "wall_time_s")),
-            }
-        if REFERENCE in spec.agents:  # each run's error over the causal smoother's on the same log
-            reference_error = _per_agent(records, noise, spec.agents.index(REFERENCE), metric)
-            for i, name in enumerate(spec.agents):
-                ratio = _per_agent(records, noise, i, metric) / reference_error
-                per_agent[name]["ratio_to_reference_mean"] = finite_mean(ratio)
-                per_agent[name]["ratio_to_reference_ci95"] = list(bootstrap_ci(ratio, **ci))
-        paired = {}
-        for (i, a), (j, b) in itertools.combinations(enumerate(spec.agents), 2):
-            pos_diff = paired_difference(
-                _per_agent(records, noise, i, metric),
-                _per_agent(records, noise, j, metric),
-                **ci,
-            )
-            lm_diff = paired_difference(
-                _per_agent(records, noise, i, "landmark_error_mean"),
-                _per_agent(records, noise, j, "landmark_error_mean"),
-                **ci,
-            )
-            paired[f"{a}-{b}"] = {
-                f"{stem}_diff_mean": pos_diff["diff_mean"],
-                f"{stem}_diff_ci95": pos_diff["diff_ci95"],
-                "landmark_error_diff_mean": lm_diff["diff_mean"],
-                "landmark_error_diff_ci95": lm_diff["diff_ci95"],
-                "a_better_runs": pos_diff["a_better_runs"],
-            }
-        summary["noise"][noise] = {"agents": per_agent, "paired": paired}
-    return summary
 
 
 def runs_csv(spec: ExperimentSpec, records: list[TaskRecord]) -> str:
@@ -307,7 +218,9 @@ def runs_needed_table(spec: ExperimentSpec, records: list[TaskRecord]) -> list[s
     for noise in spec.groups:
         for (i, a), (j, b) in itertools.combinations(enumerate(spec.agents), 2):
             for metric in (position_metric(spec)[0], "landmark_error_mean"):
-                d = paired_difference(_per_agent(records, noise, i, metric), _per_agent(records, noise, j, metric))
+                d = paired_difference(
+                    per_agent_values(records, noise, i, metric), per_agent_values(records, noise, j, metric)
+                )
                 need = runs_needed(d["diff_mean"], d["diff_sd"])
                 rows.append(
                     f"| {noise} | {a} - {b} | {metric.split('_')[0]} | {d['diff_mean']:+.3f} | {d['diff_sd']:.3f} "
@@ -336,9 +249,12 @@ def summary_table(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
     _, stem, label = position_metric(spec)
     with_ratio = REFERENCE in spec.agents
     ratio_head = f" {label} / {REFERENCE}'s, run by run (95% CI) |" if with_ratio else ""
+    with_lineage = any("lineage" in v for block in summary["noise"].values() for v in block["agents"].values())
+    lineage_head = f" lineage path's {label} [m] (95% CI), lower in |" if with_lineage else ""
     rows = [
-        f"| noise | agent | {label} [m] (95% CI) |{ratio_head} landmark error [m] (95% CI) | NEES | wall time [s] |",
-        "|---|---|---|" + ("---|" if with_ratio else "") + "---|---:|---:|",
+        f"| noise | agent | {label} [m] (95% CI) |{ratio_head}{lineage_head} landmark error [m] (95% CI) | NEES "
+        "| wall time [s] |",
+        "|---|---|---|" + ("---|" * (with_ratio + with_lineage)) + "---|---:|---:|",
     ]
     for noise, block in summary["noise"].items():
         for name, v in block["agents"].items():
@@ -349,8 +265,17 @@ def summary_table(spec: ExperimentSpec, summary: dict[str, Any]) -> list[str]:
                 if with_ratio
                 else ""
             )
+            lineage = ""
+            if with_lineage:
+                lv = v.get("lineage")
+                lineage = (
+                    f" {_value(lv[f'{stem}_mean'])} {_interval(lv[f'{stem}_ci95'], runs)}, {lv['lower_runs']} of "
+                    f"{runs} |"
+                    if lv
+                    else " - |"
+                )
             rows.append(
-                f"| {noise} | {name} | {_value(v[f'{stem}_mean'])} {_interval(p, runs)} |{ratio}"
+                f"| {noise} | {name} | {_value(v[f'{stem}_mean'])} {_interval(p, runs)} |{ratio}{lineage}"
                 f" {_value(v['landmark_error_mean'])} {_interval(lm, runs)} | {_value(v['nees_mean'], 1)} "
                 f"| {v['wall_time_s_mean']:.2f} |"
             )

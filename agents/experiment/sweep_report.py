@@ -31,12 +31,12 @@ from agents.experiment.numerics import distinct_numerics, numerics_lines
 from agents.experiment.report import SMOOTHERS
 from agents.experiment.stats import bootstrap_ci
 from agents.experiment.store import TaskRecord
+from agents.experiment.summary import BOOTSTRAP_SEED
 from agents.experiment.sweep import Cell, SweepSpec, is_plan_code
 from agents.fastslam.plan import PLAN_LETTERS, SLOTS
 
 __all__ = ["particle_curves", "particles_figure", "plan_table", "slot_effects", "verdict", "write_sweep_outputs"]
 
-BOOTSTRAP_SEED = 20_240_601
 #: The rule switches of a slot, from -> to.
 RULE_SWITCHES = tuple(itertools.combinations(sorted(PLAN_LETTERS, key="LUC".index), 2))
 METRICS = {"position_error_mean": "path error", "landmark_error_mean": "landmark error"}

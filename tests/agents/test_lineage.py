@@ -100,8 +100,12 @@ def test_the_lineage_is_scored_beside_the_path(paper41_high_log):
     expected = absolute_trajectory_error(est.lineage_path()[1:], truth)  # the log has T steps, the path T + 1
     assert result.metrics()["lineage_ate_m"] == pytest.approx(expected, rel=1e-12)
     assert result.lineage_ate_m != pytest.approx(result.ate_m)
+    unaligned = np.linalg.norm(est.lineage_path()[1:, :2] - truth[:, :2], axis=1).mean()  # the table's metric
+    assert result.metrics()["lineage_position_error_mean"] == pytest.approx(unaligned, rel=1e-12)
+    assert result.lineage_position_error_mean != pytest.approx(result.position_error_mean)
     plain = replay(agents.make("fastslam2", paper41_high_log, n_particles=20, seed=3), paper41_high_log)
     assert np.isnan(plain.metrics()["lineage_ate_m"]) and plain.ate_m == result.ate_m
+    assert np.isnan(plain.metrics()["lineage_position_error_mean"])
 
 
 def test_the_lineage_of_the_path_scores_as_the_path(paper41_log):

@@ -13,7 +13,7 @@ import pytest
 
 from agents.experiment import ExperimentSpec, SimulatedLogs, load_records, run_experiment
 from agents.experiment.compare_cli import main
-from agents.experiment.report import summarise
+from agents.experiment.summary import summarise
 
 AGENT_KEYS = {
     "position_error_mean",

@@ -8,7 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from agents.experiment.figures import _aligned_trajectory_figure
 from agents.experiment.run_cli import main
+from agents.experiment.store import read_task
 from agents.metrics import absolute_trajectory_error
 
 
@@ -116,6 +118,15 @@ def test_kept_lineage_is_scored_in_metrics_json_and_exported(tmp_path, tiny_scen
     lineage, truth = (np.loadtxt(out / "export" / f"{name}.tum") for name in ("fastslam2_lineage", "truth"))
     assert lineage.shape == truth.shape and not (out / "export" / "deadreckoning_lineage.tum").exists()
     assert absolute_trajectory_error(lineage[:, 1:3], truth[:, 1:3]) == pytest.approx(fs2["lineage_ate_m"], rel=1e-6)
+    (stored,) = out.glob("runs/*/*.npz")
+    record = read_task(stored)
+    axes = _aligned_trajectory_figure(record, ("deadreckoning", "fastslam2"), "tiny").axes[0]
+    lines = {line.get_label(): line for line in axes.lines}
+    assert lines["fastslam2 lineage"].get_linestyle() == "--" and "deadreckoning lineage" not in lines
+    a = fs2["alignment"]["rotation_rad"]  # drawn under the path's alignment, as the path is
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    moved = record.array(1, "lineage_path")[:, :2] @ rot.T + fs2["alignment"]["shift_m"]
+    np.testing.assert_allclose(lines["fastslam2 lineage"].get_xydata(), moved, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(

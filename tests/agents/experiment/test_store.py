@@ -11,8 +11,8 @@ import pytest
 
 from agents.experiment import ExperimentSpec, SimulatedLogs, run_experiment
 from agents.experiment.compare_cli import main
-from agents.experiment.report import summarise
 from agents.experiment.store import ConfigMismatchError, DamagedRunError, read_task, task_path
+from agents.experiment.summary import summarise
 
 
 def spec_of(scenario: str, particles: int = 8) -> ExperimentSpec:
