@@ -305,3 +305,26 @@ def test_lineage_benchmark_summarises_errors_and_ratios_to_the_batch_smoother():
     assert hybrid["lineage_lower_in"] == 1
     assert summarise(rows, "gtsam-batch") == {"path_mean_m": 0.75, "path_ratio_to_batch_mean": 1.0}  # keeps no lineage
 
+
+def test_utias_pool_keeps_one_row_per_run_and_refuses_two_draws_of_one_run():
+    from pool_utias import pooled_rows, summary
+
+    def run(robot, seed, association, ate, ospa=0.5, diverged=False):
+        return {"robot": robot, "seed": seed, "estimator": "fastslam2", "association": association, "ate_m": ate,
+                "map_ospa_m": ospa, "diverged": diverged}  # fmt: skip
+
+    first = [run(1, 1, "known", 0.2), run(1, 1, "ml", 0.4, 1.0), run(2, 1, "known", 0.1)]
+    second = [run(1, 1, "ml", 0.4, 1.0), run(2, 1, "ml", 0.5, 2.0, True), run(1, 2, "ml", 9.0)]
+    rows = pooled_rows({"a": first, "b": second})
+    assert len(rows) == 5  # the run both files hold, with the same ATE, counts once
+    with pytest.raises(ValueError, match=r"'robot': 1, 'seed': 1.*0\.4 in a and 0\.41 in b"):
+        pooled_rows({"a": first, "b": [run(1, 1, "ml", 0.41)]})
+    fs2 = summary(rows, dead_reckoning={1: 1.0, 2: 0.45})["fastslam2"]
+    assert fs2["runs"] == 2 and fs2["seeds"] == [1]  # robot 1 seed 2 has no known-association pair: left out
+    assert fs2["known_ate_mean_m"] == pytest.approx(0.15) and fs2["ml_ate_mean_m"] == pytest.approx(0.45)
+    assert fs2["ml_over_known"] == pytest.approx(3.0) and fs2["map_ospa_mean_m"] == pytest.approx(1.5)
+    assert fs2["ml_ate_se_m"] == pytest.approx(np.std([0.4, 0.5], ddof=1) / np.sqrt(2))
+    assert fs2["ml_diverged_runs"] == 1
+    assert fs2["ml_runs_above_dead_reckoning"] == [{"robot": 2, "seed": 1, "ate_m": 0.5, "dead_reckoning_ate_m": 0.45}]
+    assert fs2["ml_robot_means_above_dead_reckoning"] == [2]
+    assert "ml_runs_above_dead_reckoning" not in summary(rows)["fastslam2"]  # without dead reckoning's rows
