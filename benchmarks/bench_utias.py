@@ -354,6 +354,8 @@ def one_robot(
                         "merge_clusters_m": float(merge),
                         "odometry_scale": [float(x) for x in scale],
                         "odometry_curvature_rad_per_m": float(curvature),
+                        "options": dict(settings or {}),  # what --option and --backend set: pool_utias.py checks it
+                        "log_noise": dict(noise),
                     }
                     | ({"map_ospa_by_report_after": by_threshold} if report_thresholds else {})
                 )

@@ -2,7 +2,9 @@
 
 Each file holds rows of one (robot, seed, estimator, association) run. The pool keeps one row per run;
 a run that two files hold with different ATEs was recorded by different code or arithmetic, and the
-pool refuses it (naming the run and both files) instead of averaging two draws. Per estimator it
+pool refuses it (naming the run and both files) instead of averaging two draws; so it does an estimator
+whose rows name different settings (``options``, ``log_noise``; files recorded before the rows named
+them are not checked). Per estimator it
 reports, over the runs that both associations hold: the mean ATE with known and with estimated (ML)
 association, the ratio of the two means (the target: at most 1.5), the ML map's mean OSPA (the target:
 at most 1.0 m), each with the standard error of its mean over runs, the ML runs flagged as diverged,
@@ -27,7 +29,8 @@ KEY = ("robot", "seed", "estimator", "association")
 
 
 def pooled_rows(files: dict[str, list[dict]]) -> list[dict]:
-    """One row per run over ``files`` (name -> rows); ValueError if two files disagree on a run's ATE."""
+    """One row per run over ``files`` (name -> rows); ValueError if two files disagree on a run's ATE or
+    an estimator's settings."""
     runs: dict[tuple, tuple[str, dict]] = {}
     for name, rows in files.items():
         for row in rows:
@@ -38,6 +41,18 @@ def pooled_rows(files: dict[str, list[dict]]) -> list[dict]:
                     f"{row['ate_m']!r} in {name}: the files were recorded by different code or arithmetic"
                 )
             runs.setdefault(key, (name, row))
+    settings: dict[str, tuple[str, dict]] = {}  # estimator -> (file, its settings)
+    for name, rows in files.items():
+        for row in rows:
+            if "options" not in row:  # recorded before the rows named their settings: not checked
+                continue
+            these = {"options": row["options"], "log_noise": row["log_noise"]}
+            first = settings.setdefault(row["estimator"], (name, these))
+            if first[1] != these:
+                raise ValueError(
+                    f"{row['estimator']} ran with {first[1]} in {first[0]} and {these} in {name}: "
+                    "one pool holds one setting"
+                )
     return [row for _, row in runs.values()]
 
 

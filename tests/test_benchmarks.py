@@ -319,6 +319,11 @@ def test_utias_pool_keeps_one_row_per_run_and_refuses_two_draws_of_one_run():
     assert len(rows) == 5  # the run both files hold, with the same ATE, counts once
     with pytest.raises(ValueError, match=r"'robot': 1, 'seed': 1.*0\.4 in a and 0\.41 in b"):
         pooled_rows({"a": first, "b": [run(1, 1, "ml", 0.41)]})
+    named = [{**r, "options": {"backend": "numba"}, "log_noise": {}} for r in first]
+    assert len(pooled_rows({"a": named, "b": second})) == 5  # rows without settings are not checked
+    wider = [{**r, "options": {"backend": "numba", "gate_accept": 13.8}, "log_noise": {}} for r in second]
+    with pytest.raises(ValueError, match=r"fastslam2 ran with .* in a and .*gate_accept.* in b"):
+        pooled_rows({"a": named, "b": wider})
     fs2 = summary(rows, dead_reckoning={1: 1.0, 2: 0.45})["fastslam2"]
     assert fs2["runs"] == 2 and fs2["seeds"] == [1]  # robot 1 seed 2 has no known-association pair: left out
     assert fs2["known_ate_mean_m"] == pytest.approx(0.15) and fs2["ml_ate_mean_m"] == pytest.approx(0.45)
