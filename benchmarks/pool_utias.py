@@ -3,8 +3,9 @@
 Each file holds rows of one (robot, seed, estimator, association) run. The pool keeps one row per run;
 a run that two files hold with different ATEs was recorded by different code or arithmetic, and the
 pool refuses it (naming the run and both files) instead of averaging two draws; so it does an estimator
-whose rows name different settings (``options``, ``log_noise``; files recorded before the rows named
-them are not checked). Per estimator it
+whose rows of one association name different settings (``options``, ``log_noise``; files recorded
+before the rows named them are not checked). Known association's runs may have other settings than the
+estimated association's (a gate that only the latter uses, say). Per estimator it
 reports, over the runs that both associations hold: the mean ATE with known and with estimated (ML)
 association, the ratio of the two means (the target: at most 1.5), the ML map's mean OSPA (the target:
 at most 1.0 m), each with the standard error of its mean over runs, the ML runs flagged as diverged,
@@ -41,17 +42,17 @@ def pooled_rows(files: dict[str, list[dict]]) -> list[dict]:
                     f"{row['ate_m']!r} in {name}: the files were recorded by different code or arithmetic"
                 )
             runs.setdefault(key, (name, row))
-    settings: dict[str, tuple[str, dict]] = {}  # estimator -> (file, its settings)
+    settings: dict[tuple[str, str], tuple[str, dict]] = {}  # (estimator, association) -> (file, its settings)
     for name, rows in files.items():
         for row in rows:
             if "options" not in row:  # recorded before the rows named their settings: not checked
                 continue
             these = {"options": row["options"], "log_noise": row["log_noise"]}
-            first = settings.setdefault(row["estimator"], (name, these))
+            first = settings.setdefault((row["estimator"], row["association"]), (name, these))
             if first[1] != these:
                 raise ValueError(
-                    f"{row['estimator']} ran with {first[1]} in {first[0]} and {these} in {name}: "
-                    "one pool holds one setting"
+                    f"{row['estimator']} ({row['association']} association) ran with {first[1]} in {first[0]} "
+                    f"and {these} in {name}: one pool holds one setting"
                 )
     return [row for _, row in runs.values()]
 

@@ -322,8 +322,10 @@ def test_utias_pool_keeps_one_row_per_run_and_refuses_two_draws_of_one_run():
     named = [{**r, "options": {"backend": "numba"}, "log_noise": {}} for r in first]
     assert len(pooled_rows({"a": named, "b": second})) == 5  # rows without settings are not checked
     wider = [{**r, "options": {"backend": "numba", "gate_accept": 13.8}, "log_noise": {}} for r in second]
-    with pytest.raises(ValueError, match=r"fastslam2 ran with .* in a and .*gate_accept.* in b"):
+    with pytest.raises(ValueError, match=r"fastslam2 \(ml association\) ran with .* in a and .*gate_accept.* in b"):
         pooled_rows({"a": named, "b": wider})
+    known_default = [r for r in named if r["association"] == "known"]
+    assert len(pooled_rows({"a": known_default, "b": wider})) == 5  # a setting of ML runs beside known's default
     fs2 = summary(rows, dead_reckoning={1: 1.0, 2: 0.45})["fastslam2"]
     assert fs2["runs"] == 2 and fs2["seeds"] == [1]  # robot 1 seed 2 has no known-association pair: left out
     assert fs2["known_ate_mean_m"] == pytest.approx(0.15) and fs2["ml_ate_mean_m"] == pytest.approx(0.45)
