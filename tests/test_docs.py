@@ -1,4 +1,4 @@
-"""The documentation site: the tutorials' Python code runs, and the site builds without a warning."""
+"""The documentation: the tutorials' Python code runs, the site builds without a warning, and what it names exists."""
 
 from __future__ import annotations
 
@@ -37,6 +37,19 @@ def test_every_agents_name_in_the_docs_exists():
         return hasattr(agents, name) or importlib.util.find_spec(f"agents.{name}") is not None
 
     assert [n for n in sorted(names) if not exists(n)] == []
+
+
+#: The files the commands write, which the README names too.
+OUTPUT_FILES = {"config.json", "diagnostics.json", "metrics.json", "summary.json"}
+
+
+def test_every_results_file_the_readme_cites_is_committed():
+    text = (ROOT / "README.md").read_text()
+    cited = set(re.findall(r"`(?:benchmarks/results/)?([\w.*-]+\.json)`", text)) - OUTPUT_FILES
+    cited = {name for name in cited if ".." not in name}  # "..._0.5_..." abbreviates the name before it
+    assert len(cited) > 50 and "utias_pooled_held_out_seeds_1_30_numba.json" in cited  # the check reads them
+    results = ROOT / "benchmarks" / "results"
+    assert [name for name in sorted(cited) if not list(results.glob(name))] == []
 
 
 @pytest.mark.slow
