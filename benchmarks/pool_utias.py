@@ -12,7 +12,9 @@ at most 1.0 m), each with the standard error of its mean over runs, the ML runs 
 and, given dead reckoning's rows (``bench_utias.py --estimators deadreckoning --associations known``
 with the same odometry), the ML runs and robots whose mean ends above dead reckoning's ATE.
 
-Run: ``python benchmarks/pool_utias.py FILE [FILE ...] [--dead-reckoning FILE] [--name NAME]``; prints a
+Run: ``python benchmarks/pool_utias.py FILE [FILE ...] [--known FILE ...] [--dead-reckoning FILE] [--name NAME]``
+(``--known``: files whose known-association rows alone are pooled, to pair an ML setting's files with the
+defaults' known runs); prints a
 Markdown table and, with ``--name``, writes benchmarks/results/local/<name>.json.
 """
 
@@ -121,6 +123,9 @@ def table(pooled: dict[str, dict]) -> str:
 def main(argv: list[str] | None = None) -> dict[str, dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="+", type=Path, help="bench_utias.py result files")
+    parser.add_argument("--known", nargs="+", type=Path, default=[], metavar="FILE",
+                        help="files whose known-association rows alone are pooled (their other rows are left out): "
+                        "the defaults' known runs beside files of an ML setting")  # fmt: skip
     parser.add_argument("--dead-reckoning", type=Path, help="a result file with dead reckoning's rows")
     parser.add_argument("--name", help="results file name (none: print only)")
     args = parser.parse_args(argv)
@@ -129,7 +134,9 @@ def main(argv: list[str] | None = None) -> dict[str, dict]:
         data = json.loads(path.read_text())
         return data["rows"] if isinstance(data, dict) else data  # a committed file wraps its rows with a note
 
-    rows = pooled_rows({str(p): rows_of(p) for p in args.files})
+    files = {str(p): rows_of(p) for p in args.files}
+    files |= {f"{p} (known)": [r for r in rows_of(p) if r["association"] == "known"] for p in args.known}
+    rows = pooled_rows(files)
     reference = None
     if args.dead_reckoning:
         dr_rows = [r for r in rows_of(args.dead_reckoning) if r["estimator"] == "deadreckoning"]
@@ -144,7 +151,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict]:
     pooled = summary(rows, reference)
     print(table(pooled))
     if args.name:
-        save_result(args.name, {"files": [str(p) for p in args.files], "estimators": pooled})
+        save_result(args.name, {"files": list(files), "estimators": pooled})
     return pooled
 
 

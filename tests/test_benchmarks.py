@@ -335,3 +335,22 @@ def test_utias_pool_keeps_one_row_per_run_and_refuses_two_draws_of_one_run():
     assert fs2["ml_runs_above_dead_reckoning"] == [{"robot": 2, "seed": 1, "ate_m": 0.5, "dead_reckoning_ate_m": 0.45}]
     assert fs2["ml_robot_means_above_dead_reckoning"] == [2]
     assert "ml_runs_above_dead_reckoning" not in summary(rows)["fastslam2"]  # without dead reckoning's rows
+
+
+def test_utias_pool_takes_known_association_alone_from_the_known_files(tmp_path, capsys):
+    import json
+
+    from pool_utias import main
+
+    def run(association, ate, **settings):
+        return {"robot": 1, "seed": 1, "estimator": "hybrid", "association": association, "ate_m": ate,
+                "map_ospa_m": 0.8, "diverged": False, "options": settings, "log_noise": {}}  # fmt: skip
+
+    defaults, wider = tmp_path / "defaults.json", tmp_path / "wider.json"
+    defaults.write_text(json.dumps({"note": "", "rows": [run("known", 0.2), run("ml", 0.5)]}))
+    wider.write_text(json.dumps([run("ml", 0.3, gate_accept=13.8)]))
+    pooled = main([str(wider), "--known", str(defaults)])["hybrid"]
+    assert pooled["ml_ate_mean_m"] == 0.3 and pooled["ml_over_known"] == pytest.approx(1.5)  # not the defaults' ML run
+    assert "| hybrid | 1 (1-1) | 0.200" in capsys.readouterr().out
+    with pytest.raises(ValueError, match=r"has ATE 0\.3 in .*wider\.json and 0\.5 in .*defaults\.json"):
+        main([str(wider), str(defaults)])  # both ML runs pooled: two draws of one run
