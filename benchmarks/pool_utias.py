@@ -2,9 +2,10 @@
 
 Each file holds rows of one (robot, seed, estimator, association) run. The pool keeps one row per run;
 a run that two files hold with different ATEs was recorded by different code or arithmetic, and the
-pool refuses it (naming the run and both files) instead of averaging two draws; so it does an estimator
-whose rows of one association name different settings (``options``, ``log_noise``; files recorded
-before the rows named them are not checked). Known association's runs may have other settings than the
+pool refuses it (naming the run and both files) instead of averaging two draws; so it does runs of one
+estimator, association and robot that name different settings (:data:`SETTINGS`: the particles, the
+range cut, the odometry's scale and curvature, ``options``, ``log_noise``; a field that older files do
+not record is not checked). Known association's runs may have other settings than the
 estimated association's (a gate that only the latter uses, say). Per estimator it
 reports, over the runs that both associations hold: the mean ATE with known and with estimated (ML)
 association, the ratio of the two means (the target: at most 1.5), the ML map's mean OSPA (the target:
@@ -29,11 +30,15 @@ import numpy as np
 from _results import save_result
 
 KEY = ("robot", "seed", "estimator", "association")
+#: What a run was run with, as its row records it: one pool holds one value of each per estimator,
+#: association and robot (the odometry scale differs from robot to robot).
+SETTINGS = ("particles", "max_range_m", "merge_clusters_m", "odometry_scale", "odometry_curvature_rad_per_m",
+            "options", "log_noise")  # fmt: skip
 
 
 def pooled_rows(files: dict[str, list[dict]]) -> list[dict]:
-    """One row per run over ``files`` (name -> rows); ValueError if two files disagree on a run's ATE or
-    an estimator's settings."""
+    """One row per run over ``files`` (name -> rows); ValueError if two files disagree on a run's ATE, or
+    runs of one estimator, association and robot on a setting (:data:`SETTINGS`)."""
     runs: dict[tuple, tuple[str, dict]] = {}
     for name, rows in files.items():
         for row in rows:
@@ -44,17 +49,17 @@ def pooled_rows(files: dict[str, list[dict]]) -> list[dict]:
                     f"{row['ate_m']!r} in {name}: the files were recorded by different code or arithmetic"
                 )
             runs.setdefault(key, (name, row))
-    settings: dict[tuple[str, str], tuple[str, dict]] = {}  # (estimator, association) -> (file, its settings)
+    settings: dict[tuple, tuple[str, dict]] = {}  # (estimator, association, robot) -> (file, its settings)
     for name, rows in files.items():
         for row in rows:
-            if "options" not in row:  # recorded before the rows named their settings: not checked
-                continue
-            these = {"options": row["options"], "log_noise": row["log_noise"]}
-            first = settings.setdefault((row["estimator"], row["association"]), (name, these))
-            if first[1] != these:
+            these = {k: row[k] for k in SETTINGS if k in row}
+            first_name, first = settings.setdefault((row["estimator"], row["association"], row["robot"]), (name, these))
+            differ = {k for k in these.keys() & first.keys() if these[k] != first[k]}
+            if differ:  # a field that either file does not record (older rows name no options) is not checked
                 raise ValueError(
-                    f"{row['estimator']} ({row['association']} association) ran with {first[1]} in {first[0]} "
-                    f"and {these} in {name}: one pool holds one setting"
+                    f"{row['estimator']} ({row['association']} association, robot {row['robot']}) ran with "
+                    f"{ {k: first[k] for k in sorted(differ)} } in {first_name} and "
+                    f"{ {k: these[k] for k in sorted(differ)} } in {name}: one pool holds one setting"
                 )
     return [row for _, row in runs.values()]
 

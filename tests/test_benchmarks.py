@@ -322,8 +322,12 @@ def test_utias_pool_keeps_one_row_per_run_and_refuses_two_draws_of_one_run():
     named = [{**r, "options": {"backend": "numba"}, "log_noise": {}} for r in first]
     assert len(pooled_rows({"a": named, "b": second})) == 5  # rows without settings are not checked
     wider = [{**r, "options": {"backend": "numba", "gate_accept": 13.8}, "log_noise": {}} for r in second]
-    with pytest.raises(ValueError, match=r"fastslam2 \(ml association\) ran with .* in a and .*gate_accept.* in b"):
+    with pytest.raises(ValueError, match=r"fastslam2 \(ml association, robot 1\) ran with .* in a and .*gate_accept"):
         pooled_rows({"a": named, "b": wider})
+    as_logged = [{**r, "odometry_scale": [1.0, 1.0]} for r in second]
+    calibrated = [{**r, "odometry_scale": [0.93, 0.94]} for r in first]
+    with pytest.raises(ValueError, match=r"\{'odometry_scale': \[0\.93, 0\.94\]\} in a and \{'odometry_scale': \[1\.0"):
+        pooled_rows({"a": calibrated, "b": as_logged})  # older rows record the odometry: checked as well
     known_default = [r for r in named if r["association"] == "known"]
     assert len(pooled_rows({"a": known_default, "b": wider})) == 5  # a setting of ML runs beside known's default
     fs2 = summary(rows, dead_reckoning={1: 1.0, 2: 0.45})["fastslam2"]
