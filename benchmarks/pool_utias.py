@@ -13,9 +13,10 @@ at most 1.0 m), each with the standard error of its mean over runs, the ML runs 
 and, given dead reckoning's rows (``bench_utias.py --estimators deadreckoning --associations known``
 with the same odometry), the ML runs and robots whose mean ends above dead reckoning's ATE.
 
-Run: ``python benchmarks/pool_utias.py FILE [FILE ...] [--known FILE ...] [--dead-reckoning FILE] [--name NAME]``
-(``--known``: files whose known-association rows alone are pooled, to pair an ML setting's files with the
-defaults' known runs); prints a
+Run: ``python benchmarks/pool_utias.py FILE [FILE ...] [--known FILE ...] [--baseline FILE ...]
+[--dead-reckoning FILE] [--name NAME]`` (``--known``: files whose known-association rows alone are pooled, to
+pair an ML setting's files with the defaults' known runs; ``--baseline``: files of another setting on the
+same seeds, whose ML runs the pooled ML runs are paired with, run by run); prints a
 Markdown table and, with ``--name``, writes benchmarks/results/local/<name>.json.
 """
 
@@ -69,8 +70,34 @@ def _mean_se(values: list[float]) -> tuple[float, float]:
     return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
 
 
-def summary(rows: list[dict], dead_reckoning: dict[int, float] | None = None) -> dict[str, dict]:
-    """Per estimator, over the (robot, seed) runs it has with both associations: the targets' figures."""
+def _finite(run: dict, key: str) -> float:
+    value = run[key]
+    if value is None or not math.isfinite(value):
+        raise ValueError(f"run {dict((k, run[k]) for k in KEY)} has {key} = {value!r}: a pool takes finite scores")
+    return float(value)
+
+
+def paired(rows: list[dict], baseline: list[dict], estimator: str) -> dict | None:
+    """``estimator``'s ML runs minus the same (robot, seed) runs of ``baseline`` (another setting, the same
+    seeds): mean differences of ATE and map OSPA with their standard errors; None without a common run."""
+    ours = {(r["robot"], r["seed"]): r for r in rows if r["estimator"] == estimator and r["association"] == "ml"}
+    theirs = {(r["robot"], r["seed"]): r for r in baseline if r["estimator"] == estimator and r["association"] == "ml"}
+    common = sorted(ours.keys() & theirs.keys())
+    if not common:
+        return None
+    out: dict = {"runs": len(common)}
+    for key, stem in (("ate_m", "ate"), ("map_ospa_m", "map_ospa")):
+        diff = [_finite(ours[k], key) - _finite(theirs[k], key) for k in common]
+        out[f"{stem}_diff_mean_m"], out[f"{stem}_diff_se_m"] = _mean_se(diff)
+    out["ate_lower_runs"] = int(sum(ours[k]["ate_m"] < theirs[k]["ate_m"] for k in common))
+    return out
+
+
+def summary(
+    rows: list[dict], dead_reckoning: dict[int, float] | None = None, baseline: list[dict] | None = None
+) -> dict[str, dict]:
+    """Per estimator, over the (robot, seed) runs it has with both associations: the targets' figures;
+    with ``baseline`` (rows of another setting), also the ML runs' paired differences from it (:func:`paired`)."""
     out = {}
     for name in dict.fromkeys(r["estimator"] for r in rows if r["estimator"] != "deadreckoning"):
         by = {a: {(r["robot"], r["seed"]): r for r in rows if r["estimator"] == name and r["association"] == a}
@@ -78,6 +105,8 @@ def summary(rows: list[dict], dead_reckoning: dict[int, float] | None = None) ->
         both = sorted(set(by["known"]) & set(by["ml"]))
         if not both:
             continue
+        for k in both:  # a NaN would travel into every mean
+            _finite(by["known"][k], "ate_m"), _finite(by["ml"][k], "ate_m"), _finite(by["ml"][k], "map_ospa_m")
         known, ml = ([by[a][k]["ate_m"] for k in both] for a in ("known", "ml"))
         (known_mean, known_se), (ml_mean, ml_se) = _mean_se(known), _mean_se(ml)
         ospa_mean, ospa_se = _mean_se([by["ml"][k]["map_ospa_m"] for k in both])
@@ -102,6 +131,8 @@ def summary(rows: list[dict], dead_reckoning: dict[int, float] | None = None) ->
             robots = sorted({r for r, _ in both})
             means = {r: float(np.mean([by["ml"][k]["ate_m"] for k in both if k[0] == r])) for r in robots}
             entry["ml_robot_means_above_dead_reckoning"] = [r for r in robots if means[r] > dead_reckoning[r]]
+        if baseline is not None:
+            entry["ml_paired_with_baseline"] = paired(rows, baseline, name)
         out[name] = entry
     return out
 
@@ -122,15 +153,27 @@ def table(pooled: dict[str, dict]) -> str:
             f"| {e['ml_over_known']:.2f} | {e['map_ospa_mean_m']:.3f} (SE {e['map_ospa_se_m']:.3f}) | {above_text} "
             f"| {e['ml_diverged_runs']} |"
         )
+    pairs = {name: e["ml_paired_with_baseline"] for name, e in pooled.items() if e.get("ml_paired_with_baseline")}
+    if pairs:
+        lines += ["", "| estimator | ML runs paired | ATE - baseline's [m] | OSPA - baseline's [m] | ATE lower in |",
+                  "|---|---:|---:|---:|---:|"]  # fmt: skip
+        for name, d in pairs.items():
+            lines.append(
+                f"| {name} | {d['runs']} | {d['ate_diff_mean_m']:+.3f} (SE {d['ate_diff_se_m']:.3f}) "
+                f"| {d['map_ospa_diff_mean_m']:+.3f} (SE {d['map_ospa_diff_se_m']:.3f}) | {d['ate_lower_runs']} |"
+            )
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> dict[str, dict]:
+    """The command line (the module docstring); returns :func:`summary`'s figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="+", type=Path, help="bench_utias.py result files")
     parser.add_argument("--known", nargs="+", type=Path, default=[], metavar="FILE",
                         help="files whose known-association rows alone are pooled (their other rows are left out): "
                         "the defaults' known runs beside files of an ML setting")  # fmt: skip
+    parser.add_argument("--baseline", nargs="+", type=Path, default=[], metavar="FILE",
+                        help="files of another setting on the same seeds: the ML runs' paired differences")  # fmt: skip
     parser.add_argument("--dead-reckoning", type=Path, help="a result file with dead reckoning's rows")
     parser.add_argument("--name", help="results file name (none: print only)")
     args = parser.parse_args(argv)
@@ -153,10 +196,13 @@ def main(argv: list[str] | None = None) -> dict[str, dict]:
         if other is not None:
             parser.error(f"--dead-reckoning: robot {other['robot']}'s odometry scale {scale[other['robot']]} is not "
                          f"the runs' {other['odometry_scale']}")  # fmt: skip
-    pooled = summary(rows, reference)
+    baseline = pooled_rows({str(p): rows_of(p) for p in args.baseline}) if args.baseline else None
+    pooled = summary(rows, reference, baseline)
     print(table(pooled))
     if args.name:
-        save_result(args.name, {"files": list(files), "estimators": pooled})
+        save_result(
+            args.name, {"files": list(files), "baseline": [str(p) for p in args.baseline], "estimators": pooled}
+        )
     return pooled
 
 

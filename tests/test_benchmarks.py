@@ -358,3 +358,21 @@ def test_utias_pool_takes_known_association_alone_from_the_known_files(tmp_path,
     assert "| hybrid | 1 (1-1) | 0.200" in capsys.readouterr().out
     with pytest.raises(ValueError, match=r"has ATE 0\.3 in .*wider\.json and 0\.5 in .*defaults\.json"):
         main([str(wider), str(defaults)])  # both ML runs pooled: two draws of one run
+
+
+def test_utias_pool_pairs_ml_runs_with_a_baseline_and_refuses_a_nan_score():
+    from pool_utias import paired, summary
+
+    def run(seed, association, ate, ospa=1.0):
+        return {"robot": 1, "seed": seed, "estimator": "hybrid", "association": association, "ate_m": ate,
+                "map_ospa_m": ospa, "diverged": False}  # fmt: skip
+
+    rows = [run(1, "known", 0.2), run(1, "ml", 0.3, 0.9), run(2, "known", 0.2), run(2, "ml", 0.5, 1.2)]
+    baseline = [run(1, "ml", 0.4, 1.0), run(2, "ml", 0.4, 1.0), run(3, "ml", 9.0)]  # seed 3: no pair
+    d = summary(rows, baseline=baseline)["hybrid"]["ml_paired_with_baseline"]
+    assert d["runs"] == 2 and d["ate_diff_mean_m"] == pytest.approx(0.0) and d["ate_lower_runs"] == 1
+    assert d["ate_diff_se_m"] == pytest.approx(np.std([-0.1, 0.1], ddof=1) / np.sqrt(2))
+    assert d["map_ospa_diff_mean_m"] == pytest.approx(0.05)
+    assert paired(rows, [{**baseline[0], "estimator": "fastslam2"}], "hybrid") is None
+    with pytest.raises(ValueError, match=r"'seed': 2.*map_ospa_m = nan"):
+        summary([*rows[:3], run(2, "ml", 0.5, float("nan"))])
