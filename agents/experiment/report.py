@@ -34,6 +34,8 @@ CSV_FIELDS = (
     "covariance_repairs",
     "status",
 )
+#: runs.csv's columns for a kept lineage (``keep_lineage``): its path's unaligned mean position error [m]
+LINEAGE_CSV_FIELDS = ("lineage_position_error_mean",)
 HYBRID = "hybrid"
 #: The smoothing references: the answer FastSLAM approximates, not a competitor; the claim leaves them out.
 SMOOTHERS = ("gtsam-isam2", "gtsam-batch")
@@ -84,14 +86,19 @@ def _or_dash(value: float, digits: int = 2) -> str:
 
 
 def runs_csv(spec: ExperimentSpec, records: list[TaskRecord]) -> str:
-    """One row per (noise, seed, agent)."""
+    """One row per (noise, seed, agent); with :data:`LINEAGE_CSV_FIELDS` after the position errors when some
+    agent kept its lineage (``keep_lineage``), empty in the rows of agents that kept none."""
+    kept = any(_is_number(e["metrics"].get(LINEAGE_CSV_FIELDS[0])) for r in records for e in r.agents)
+    at = CSV_FIELDS.index("position_error_final") + 1
+    fields = CSV_FIELDS[:at] + LINEAGE_CSV_FIELDS + CSV_FIELDS[at:] if kept else CSV_FIELDS
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=CSV_FIELDS, lineterminator="\n")
+    writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
     for rec in records:
         for entry in rec.agents:
             m, d = entry["metrics"], entry["diagnostics"]
-            row = {k: m.get(k, "") for k in CSV_FIELDS if k in m}
+            row = {k: m.get(k, "") for k in fields if k in m}
+            row.update({k: "" for k in LINEAGE_CSV_FIELDS if k in fields and not _is_number(m.get(k))})
             row.update(
                 noise=rec.group,
                 seed=rec.index,
@@ -102,6 +109,11 @@ def runs_csv(spec: ExperimentSpec, records: list[TaskRecord]) -> str:
             )
             writer.writerow(row)
     return buffer.getvalue()
+
+
+def _is_number(value: Any) -> bool:
+    """A finite number (a metric an agent does not report is NaN, None or absent)."""
+    return isinstance(value, (int, float)) and math.isfinite(value)
 
 
 def diagnostics(spec: ExperimentSpec, records: list[TaskRecord]) -> dict[str, Any]:

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import copy
+import csv
+import io
+
 import numpy as np
 import pytest
 
 from agents.experiment import ExperimentSpec, SimulatedLogs
 from agents.experiment import figures as fig_module
-from agents.experiment.report import summary_table
+from agents.experiment.report import CSV_FIELDS, runs_csv, summary_table
 from agents.experiment.runner import run_task
 from agents.experiment.stats import bootstrap_ci
 from agents.experiment.store import read_task
@@ -65,3 +69,19 @@ def test_the_trajectory_figure_draws_the_kept_lineage_dashed(lineage_runs):
     path = next(line for line in axes.lines if line.get_label() == "fastslam2 path")
     assert dashed[0].get_color() == path.get_color()
     assert not [line for line in axes.lines if line.get_label() == "deadreckoning lineage"]
+
+
+def test_runs_csv_has_the_lineage_column_only_when_an_agent_kept_one(lineage_runs):
+    spec, records = lineage_runs
+    rows = list(csv.DictReader(io.StringIO(runs_csv(spec, records))))
+    assert list(rows[0])[3:6] == ["position_error_mean", "position_error_final", "lineage_position_error_mean"]
+    by_agent = {(r["agent"], int(r["seed"])): r for r in rows}
+    for record in records:
+        stored = record.agents[1]["metrics"]["lineage_position_error_mean"]
+        assert float(by_agent[("fastslam2", record.index)]["lineage_position_error_mean"]) == stored
+        assert by_agent[("deadreckoning", record.index)]["lineage_position_error_mean"] == ""
+    without = copy.deepcopy(records)  # without a kept lineage the columns are the usual ones
+    for record in without:
+        for entry in record.agents:
+            entry["metrics"].pop("lineage_position_error_mean", None)
+    assert next(csv.reader(io.StringIO(runs_csv(spec, without)))) == list(CSV_FIELDS)
