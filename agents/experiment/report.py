@@ -86,19 +86,16 @@ def _or_dash(value: float, digits: int = 2) -> str:
 
 
 def runs_csv(spec: ExperimentSpec, records: list[TaskRecord]) -> str:
-    """One row per (noise, seed, agent); with :data:`LINEAGE_CSV_FIELDS` after the position errors when some
-    agent kept its lineage (``keep_lineage``), empty in the rows of agents that kept none."""
-    kept = any(_is_number(e["metrics"].get(LINEAGE_CSV_FIELDS[0])) for r in records for e in r.agents)
+    """One row per (noise, seed, agent); with :func:`lineage_columns` after the position errors."""
     at = CSV_FIELDS.index("position_error_final") + 1
-    fields = CSV_FIELDS[:at] + LINEAGE_CSV_FIELDS + CSV_FIELDS[at:] if kept else CSV_FIELDS
+    fields = CSV_FIELDS[:at] + lineage_columns(records) + CSV_FIELDS[at:]
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
     for rec in records:
         for entry in rec.agents:
             m, d = entry["metrics"], entry["diagnostics"]
-            row = {k: m.get(k, "") for k in fields if k in m}
-            row.update({k: "" for k in LINEAGE_CSV_FIELDS if k in fields and not _is_number(m.get(k))})
+            row = {k: csv_metric(m, k) for k in fields if k in m}
             row.update(
                 noise=rec.group,
                 seed=rec.index,
@@ -109,6 +106,20 @@ def runs_csv(spec: ExperimentSpec, records: list[TaskRecord]) -> str:
             )
             writer.writerow(row)
     return buffer.getvalue()
+
+
+def lineage_columns(records: list[TaskRecord]) -> tuple[str, ...]:
+    """runs.csv's :data:`LINEAGE_CSV_FIELDS` when some agent of ``records`` kept its lineage
+    (``keep_lineage``), else none: the columns stay as they were for every other experiment."""
+    kept = any(_is_number(e["metrics"].get(LINEAGE_CSV_FIELDS[0])) for r in records for e in r.agents)
+    return LINEAGE_CSV_FIELDS if kept else ()
+
+
+def csv_metric(metrics: dict[str, Any], key: str) -> Any:
+    """``metrics[key]`` for a runs.csv cell: empty where it is absent, and in a lineage column for an agent
+    that kept no lineage (its metric is NaN)."""
+    value = metrics.get(key, "")
+    return "" if key in LINEAGE_CSV_FIELDS and not _is_number(value) else value
 
 
 def _is_number(value: Any) -> bool:

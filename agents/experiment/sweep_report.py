@@ -28,7 +28,7 @@ import numpy as np
 from agents.evaluation import finite_mean
 from agents.experiment.files import atomic_write, json_text
 from agents.experiment.numerics import distinct_numerics, numerics_lines
-from agents.experiment.report import SMOOTHERS
+from agents.experiment.report import SMOOTHERS, csv_metric, lineage_columns
 from agents.experiment.stats import bootstrap_ci
 from agents.experiment.store import TaskRecord
 from agents.experiment.summary import BOOTSTRAP_SEED
@@ -183,8 +183,9 @@ def verdict(spec: SweepSpec, effects: list[dict]) -> list[str]:
 
 
 def runs_csv(records: list[TaskRecord]) -> str:
-    """One row per (cell, seed, plan)."""
-    fields = ["cell", "seed", "plan", "status", *METRICS, "ate_m", "nees_mean", "wall_time_s"]
+    """One row per (cell, seed, plan); with :func:`~agents.experiment.report.lineage_columns` after the metrics."""
+    metrics = (*METRICS, *lineage_columns(records), "ate_m", "nees_mean", "wall_time_s")
+    fields = ["cell", "seed", "plan", "status", *metrics]
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
@@ -193,7 +194,7 @@ def runs_csv(records: list[TaskRecord]) -> str:
             m = e["metrics"]
             writer.writerow(
                 {"cell": rec.group, "seed": rec.index, "plan": e["agent"], "status": e["status"]}
-                | {k: m.get(k, "") for k in (*METRICS, "ate_m", "nees_mean", "wall_time_s")}
+                | {k: csv_metric(m, k) for k in metrics}
             )
     return buffer.getvalue()
 

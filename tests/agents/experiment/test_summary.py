@@ -1,4 +1,5 @@
-"""summary.json's lineage block, report.md's column for it and the trajectory figure's dashed lineage."""
+"""summary.json's lineage block, report.md's and both runs.csv writers' columns for it and the trajectory figure's
+dashed lineage."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from agents.experiment.runner import run_task
 from agents.experiment.stats import bootstrap_ci
 from agents.experiment.store import read_task
 from agents.experiment.summary import BOOTSTRAP_SEED, per_agent_values, summarise
+from agents.experiment.sweep_report import runs_csv as sweep_runs_csv
 
 
 @pytest.fixture(scope="module")
@@ -85,3 +87,12 @@ def test_runs_csv_has_the_lineage_column_only_when_an_agent_kept_one(lineage_run
         for entry in record.agents:
             entry["metrics"].pop("lineage_position_error_mean", None)
     assert next(csv.reader(io.StringIO(runs_csv(spec, without)))) == list(CSV_FIELDS)
+
+
+def test_the_sweeps_runs_csv_takes_the_same_lineage_column(lineage_runs):
+    _, records = lineage_runs
+    rows = list(csv.DictReader(io.StringIO(sweep_runs_csv(records))))
+    assert list(rows[0])[4:7] == ["position_error_mean", "landmark_error_mean", "lineage_position_error_mean"]
+    stored = {r.index: r.agents[1]["metrics"]["lineage_position_error_mean"] for r in records}
+    assert {int(r["seed"]): float(r["lineage_position_error_mean"]) for r in rows if r["plan"] == "fastslam2"} == stored
+    assert {r["lineage_position_error_mean"] for r in rows if r["plan"] == "deadreckoning"} == {""}
