@@ -3,7 +3,6 @@ dashed lineage."""
 
 from __future__ import annotations
 
-import copy
 import csv
 import io
 
@@ -73,7 +72,7 @@ def test_the_trajectory_figure_draws_the_kept_lineage_dashed(lineage_runs):
     assert not [line for line in axes.lines if line.get_label() == "deadreckoning lineage"]
 
 
-def test_runs_csv_has_the_lineage_column_only_when_an_agent_kept_one(lineage_runs):
+def test_runs_csv_has_the_lineage_column_only_when_an_agent_kept_one(lineage_runs, tiny_scenario, tmp_path):
     spec, records = lineage_runs
     rows = list(csv.DictReader(io.StringIO(runs_csv(spec, records))))
     assert list(rows[0])[3:6] == ["position_error_mean", "position_error_final", "lineage_position_error_mean"]
@@ -82,11 +81,9 @@ def test_runs_csv_has_the_lineage_column_only_when_an_agent_kept_one(lineage_run
         stored = record.agents[1]["metrics"]["lineage_position_error_mean"]
         assert float(by_agent[("fastslam2", record.index)]["lineage_position_error_mean"]) == stored
         assert by_agent[("deadreckoning", record.index)]["lineage_position_error_mean"] == ""
-    without = copy.deepcopy(records)  # without a kept lineage the columns are the usual ones
-    for record in without:
-        for entry in record.agents:
-            entry["metrics"].pop("lineage_position_error_mean", None)
-    assert next(csv.reader(io.StringIO(runs_csv(spec, without)))) == list(CSV_FIELDS)
+    plain = ExperimentSpec(SimulatedLogs(tiny_scenario, noise=("high",), runs=1), agents=spec.agents, particles=10)
+    without = [read_task(run_task(plain, "high", 0, tmp_path))]  # no keep_lineage: the usual columns
+    assert next(csv.reader(io.StringIO(runs_csv(plain, without)))) == list(CSV_FIELDS)
 
 
 def test_the_sweeps_runs_csv_takes_the_same_lineage_column(lineage_runs):
