@@ -205,6 +205,7 @@ CASES: list[tuple[str, Callable, type, str]] = [
     ("make detection share nan", lambda: make(report_detection_share=np.nan), ValueError, "report_detection_share"),
     ("make detection share text", lambda: make(report_detection_share="0.2"), TypeError, "report_detection_share"),
     ("make nearest first text", lambda: make(nearest_first="yes"), TypeError, "nearest_first"),
+    ("make mutual exclusion text", lambda: make(mutual_exclusion="no"), TypeError, "mutual_exclusion"),
     ("make no model", lambda: agents.make("hybrid"), ValueError, "motion_model"),
     ("make bad source", lambda: agents.make("hybrid", 42), TypeError, "source"),
     ("make motion model", lambda: make(motion_model="bicycle"), TypeError, "motion_model"),

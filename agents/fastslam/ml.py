@@ -59,7 +59,7 @@ class MaximumLikelihoodAssociation:
     known association would weight it); with no landmark within ``gate_new`` the
     measurement starts a new one, weighted like a measurement at the
     new-landmark gate with covariance R. Each landmark is matched at most once
-    per scan. :class:`ExistenceCounters` remove landmarks that fail to appear.
+    per scan (unless ``mutual_exclusion`` is off). :class:`ExistenceCounters` remove landmarks that fail to appear.
 
     With ``sample=True`` (data association sampling, Montemerlo and Thrun 2003;
     Nieto et al. 2003) each particle draws its hypothesis, a landmark within
@@ -111,6 +111,8 @@ class MaximumLikelihoodAssociation:
     confirm_revisit : bool
         With ``inflate_pose``: a match that only the revisit drift lets through ``gate_accept`` is discarded
         unless the same landmark had such a match in the previous scan (:class:`~agents.fastslam.ml_scan.MLScan`).
+    mutual_exclusion : bool
+        Each landmark takes at most one measurement per scan (False: several; a cluster mapped as one landmark).
     """
 
     name = "ml"
@@ -135,7 +137,8 @@ class MaximumLikelihoodAssociation:
         guard = DivergenceGuard(settings.divergence_window, settings.divergence_fraction, settings.divergence_nis)
         made = cls(model, noise, settings.gate_accept, settings.gate_new, existence, drift, guard,
                    settings.report_after, settings.sample_association, settings.revisit_inflation,
-                   settings.report_detection_share, settings.nearest_first, settings.confirm_revisit)  # fmt: skip
+                   settings.report_detection_share, settings.nearest_first, settings.confirm_revisit,
+                   settings.mutual_exclusion)  # fmt: skip
         made.compiled = compiled
         return made
 
@@ -154,6 +157,7 @@ class MaximumLikelihoodAssociation:
         report_detection_share: float = 0.0,
         nearest_first: bool = False,
         confirm_revisit: bool = True,
+        mutual_exclusion: bool = True,
     ) -> None:
         self.model, self.measurement_noise_cov = model, measurement_noise_cov
         self.gate_accept, self.gate_new = float(gate_accept), float(gate_new)
@@ -163,7 +167,7 @@ class MaximumLikelihoodAssociation:
         self.report_detection_share = float(report_detection_share)
         self.sample, self.nearest_first = bool(sample), bool(nearest_first)
         self.inflate_pose = bool(inflate_pose) and drift is not None and self.inflates_pose
-        self.confirm_revisit = bool(confirm_revisit)
+        self.confirm_revisit, self.mutual_exclusion = bool(confirm_revisit), bool(mutual_exclusion)
         self.rng: np.random.Generator | None = None
         self._new_constant = self._new_log_likelihood(measurement_noise_cov)  # with a constant R
 
@@ -230,7 +234,8 @@ class MaximumLikelihoodAssociation:
 
     # the search, for one measurement against every particle's map
     def associate(self, ps: ParticleSet, z: np.ndarray, matched: np.ndarray) -> Choice:
-        """Each particle's choice for measurement ``z`` among the landmarks not ``matched`` in this scan."""
+        """Each particle's choice for measurement ``z`` among the landmarks not ``matched`` in this scan (every
+        landmark without ``mutual_exclusion``)."""
         n = ps.n
         status = np.full(n, NEW, dtype=np.int8)
         slots = np.zeros(n, dtype=np.int64)
@@ -256,7 +261,9 @@ class MaximumLikelihoodAssociation:
             innovation = wrapped_difference(z, z_hat, model.angle_dims)
             d2, det = mahalanobis_2d(innovation, s)
             log_likelihood = loglik_from_mahalanobis_2d(d2, det)
-        available = ps.exists[:, cols] & ~matched[:, cols] & (d2 <= self.gate_new) & np.isfinite(log_likelihood)
+        available = ps.exists[:, cols] & (d2 <= self.gate_new) & np.isfinite(log_likelihood)
+        if self.mutual_exclusion:
+            available &= ~matched[:, cols]
         # the largest likelihood, not the smallest distance: a fresh landmark's wide
         # covariance makes every nearby measurement look close to it, and its larger
         # determinant is what keeps it from stealing an established landmark's measurements

@@ -169,6 +169,11 @@ class FastSLAMSettings:
         associated from; a near measurement's noise is the smallest where
         the noise grows with the range. On UTIAS MRCLAM it made no
         difference beyond the seeds' spread (the note on :data:`DATASET_SETTINGS`).
+    mutual_exclusion : bool
+        ML association: each landmark takes at most one measurement per scan.
+        False lets it take several, as a particle that maps a cluster of close
+        landmarks as fewer landmarks needs (JCBB's joint test keeps it); on
+        UTIAS MRCLAM it lowers the mean ATE and raises the map OSPA (README).
     report_after : int
         ML and JCBB association: the map estimate reports a landmark once its
         existence counter has reached this value (0: every landmark held). The
@@ -190,29 +195,24 @@ class FastSLAMSettings:
         the mean NIS of the re-observed measurements exceeded
         ``divergence_nis`` (:class:`agents.fastslam.divergence.DivergenceGuard`).
     divergence_fraction : float
-        0.45, from measured shares: healthy runs stayed at or below 0.37
-        (Victoria Park, whole log) and 0.34 (paper41, high noise, clutter); the
-        two ML runs of ``benchmarks/bench_long_runs.py`` that drifted 48-60 m
-        over 10 laps without ``revisit_inflation`` reached 0.47 and 0.51; a
-        sensor turned by 90 degrees mid-run, 0.9. A heuristic with a narrow
-        margin: read the flag as a warning.
+        0.45, from measured shares: healthy runs stayed at or below 0.37 (Victoria Park, whole log) and
+        0.34 (paper41, high noise, clutter); the two ML runs of ``benchmarks/bench_long_runs.py`` that
+        drifted 48-60 m over 10 laps without ``revisit_inflation`` reached 0.47 and 0.51; a sensor
+        turned by 90 degrees mid-run, 0.9. A heuristic with a narrow margin: read the flag as a warning.
     divergence_nis : float
-        200, from measured 50-scan means of the NIS (2 for a consistent
-        filter): at most 10.5 in the healthy 10-lap paper41 runs (high noise,
-        ``gate_accept`` 9.21 or 13.8), 50.6 in the 100 ML runs of
-        ``benchmarks/bench_association.py`` and 9.3 on Victoria Park, 250-362
-        in the 10-lap ML runs that drifted 50-75 m without
-        ``revisit_inflation``. On UTIAS MRCLAM, whose ML maps merge landmarks,
-        21-640. ``inf`` turns it off and saves the NIS's cost (a two-lap paper41
-        hybrid run with ML association, 100 particles: 3.83 s without, 4.16 s with).
+        200, from measured 50-scan means of the NIS (2 for a consistent filter): at most 10.5 in the
+        healthy 10-lap paper41 runs (high noise, ``gate_accept`` 9.21 or 13.8), 50.6 in the 100 ML
+        runs of ``benchmarks/bench_association.py`` and 9.3 on Victoria Park, 250-362
+        in the 10-lap ML runs that drifted 50-75 m without ``revisit_inflation``;
+        21-640 on UTIAS MRCLAM, whose ML maps merge landmarks. ``inf`` turns it
+        off and saves the NIS's cost (3.83 s against 4.16 s for a two-lap paper41 hybrid ML run).
     backend : {"numba", "numpy"}
         Where the slots' arithmetic runs: compiled kernels (the default when
         numba is installed) or the numpy reference; both draw the same random
         numbers in the same order (:mod:`agents.fastslam.backend`).
     record_nis : bool
-        Record each scan's NIS in ``diagnostics()["nis"]``
-        (:meth:`agents.fastslam.FastSLAM._scan_nis`); off by default because it
-        costs a batched linearisation per scan. The experiment commands turn it on.
+        Record each scan's NIS in ``diagnostics()["nis"]`` (:meth:`agents.fastslam.FastSLAM._scan_nis`); off by
+        default because it costs a batched linearisation per scan. The experiment commands turn it on.
     keep_lineage : bool
         Keep every particle's pose after each step and the resamplings, for
         :meth:`agents.fastslam.FastSLAM.lineage_path` (:mod:`agents.fastslam.lineage`;
@@ -242,6 +242,7 @@ class FastSLAMSettings:
     miss_penalty: float = 1.0
     sample_association: bool = False
     nearest_first: bool = False
+    mutual_exclusion: bool = True
     report_after: int = 3
     report_detection_share: float = 0.0
     divergence_window: int = 50
@@ -322,11 +323,10 @@ class FastSLAMSettings:
             raise ValueError(
                 f"report_detection_share must be in [0, 1] (a share of scans), got {self.report_detection_share!r}"
             )
-        if self.sample_association and self.association == "jcbb":  # known ids ignore it, as they do the gates
-            raise ValueError(
-                "sample_association=True draws ML association's hypotheses and needs association='ml' or 'known' "
-                "(JCBB decides a scan jointly), got association='jcbb'"
-            )
+        for name, ml_only in (("sample_association", True), ("mutual_exclusion", False)):  # known ids ignore them
+            if getattr(self, name) == ml_only and self.association == "jcbb":
+                raise ValueError(f"{name}={ml_only} is ML association's and needs association='ml' or 'known' "
+                                 "(JCBB decides a scan jointly), got association='jcbb'")  # fmt: skip
         if not self.divergence_nis > 0:  # also rejects NaN; np.inf turns the NIS test off
             raise ValueError(f"divergence_nis must be a positive NIS (or inf), got {self.divergence_nis!r}")
         if not 0.0 < self.divergence_fraction <= 1.0:

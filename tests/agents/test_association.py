@@ -333,6 +333,7 @@ def test_known_association_skips_unassociated_measurements():
         ({"max_revisit_drift": 0.0}, "max_revisit_drift"),
         ({"exact_weight": True, "name": "fastslam2"}, "exact_weight"),
         ({"sample_association": True, "association": "jcbb"}, "sample_association"),
+        ({"mutual_exclusion": False, "association": "jcbb"}, "mutual_exclusion"),
     ],
 )
 def test_bad_association_options(kwargs, culprit):
@@ -423,6 +424,20 @@ def test_nearest_first_lets_the_nearer_measurement_claim_the_landmark():
     # with the option the order the scan came in no longer matters, to the last bit
     np.testing.assert_array_equal(nearest, _one_landmark_two_measurements([near, far], nearest_first=True))
     np.testing.assert_array_equal(nearest, _one_landmark_two_measurements([near, far]))
+
+
+def test_without_mutual_exclusion_one_landmark_takes_both_measurements_of_a_scan():
+    near, far = 10.05, 10.4
+    est = make_ml(n=6, mutual_exclusion=False)
+    ps = _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    est.update(np.array([-1, -1]), np.array([far, near]), np.zeros(2))
+    assert np.all(ps.exists.sum(axis=1) == 1)  # no second landmark (with exclusion the near one starts it)
+    assert np.all(ps.matched_scans[:, 0] == 1)  # one scan matched it, whatever it took
+    only_far = make_ml(n=6, mutual_exclusion=False)
+    far_ps = _planted(only_far, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    only_far.update(np.array([-1]), np.array([far]), np.zeros(1))
+    # the near measurement's update pulled the landmark back from where the far one alone put it
+    assert np.all(ps.landmark_means[:, 0, 0] < far_ps.landmark_means[:, 0, 0] - 0.01)
 
 
 @pytest.mark.parametrize("association", ["ml", "jcbb"])
