@@ -17,6 +17,7 @@ __all__ = [
     "ReportsLineage",
     "ReportsPartialEstimates",
     "SLAMEstimate",
+    "check_control",
     "check_observation",
     "check_scan",
     "missing_members",
@@ -153,6 +154,23 @@ class ReportsLineage(Protocol):
     def lineage_path(self) -> np.ndarray | None:
         """Shape like :attr:`Estimator.path`, or None when the estimator was not asked to keep it."""
         ...
+
+
+def check_control(control: Any, dt: float, control_dim: int, name: str = "control") -> np.ndarray:
+    """A control of ``control_dim`` finite numbers as float64, for a step of ``dt`` [s].
+
+    Raises
+    ------
+    ValueError
+        For a control of another length or a non-finite value (the message names it ``name``), or a ``dt``
+        that is not a finite duration >= 0.
+    """
+    values = np.asarray(control, dtype=np.float64)
+    if values.shape != (control_dim,) or not np.all(np.isfinite(values)):
+        raise ValueError(f"{name} must be {control_dim} finite numbers, got {control!r}")
+    if not (math.isfinite(dt) and dt >= 0):
+        raise ValueError(f"dt must be a finite duration >= 0 [s], got {dt!r}")
+    return values
 
 
 def check_scan(landmark_ids: Any, ranges: Any, bearings: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -226,6 +226,10 @@ CASES: list[tuple[str, Callable, type, str]] = [
     ("observe float ids", lambda: observe(landmark_ids=np.array([0.5])), ValueError, "landmark_ids"),
     ("observe negative range", lambda: observe(ranges=np.array([-2.0])), ValueError, "ranges"),
     ("observe before reset", lambda: make().observe(OBS), RuntimeError, "reset"),
+    ("predict control length", lambda: _reset(make()).predict(np.zeros(3), 0.1), ValueError, "control must be 2"),
+    ("predict nan control", lambda: _reset(make()).predict(np.array([1.0, np.nan]), 0.1), ValueError, "control"),
+    ("predict negative dt", lambda: _reset(make()).predict(np.zeros(2), -0.1), ValueError, "dt must be"),
+    ("make member map known ids", lambda: make(member_map=5), ValueError, "member_map"),
 ]
 # fmt: on
 

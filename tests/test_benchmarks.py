@@ -376,3 +376,17 @@ def test_utias_pool_pairs_ml_runs_with_a_baseline_and_refuses_a_nan_score():
     assert paired(rows, [{**baseline[0], "estimator": "fastslam2"}], "hybrid") is None
     with pytest.raises(ValueError, match=r"'seed': 2.*map_ospa_m = nan"):
         summary([*rows[:3], run(2, "ml", 0.5, float("nan"))])
+
+
+def test_the_reported_landmarks_of_an_agent_with_a_member_map_are_the_member_maps():
+    from _maps import landmarks_as_reported
+
+    from tests.agents.test_association import _planted, make_ml
+
+    est = make_ml(n=4, mutual_exclusion=False, member_map=2, report_after=5)
+    _planted(est, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    _planted(est.member_map.filter, [[10.0, 0.0]], [np.eye(2) * 0.01], [20])
+    est.update(np.array([-1, -1]), np.array([10.4, 10.05]), np.zeros(2))  # the member map starts a second one
+    assert len(landmarks_as_reported(est)) == 1  # the new one is below report_after
+    assert len(landmarks_as_reported(est, report_after=0)) == 2  # the particles hold one
+    assert est.member_map.filter.association.report_after == 5  # put back

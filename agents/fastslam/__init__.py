@@ -4,9 +4,10 @@ Modules: :mod:`~agents.fastslam.plan` (a rule per slot), :mod:`~agents.fastslam.
 :mod:`~agents.fastslam.proposal` (the pose steps), :mod:`~agents.fastslam.landmarks`,
 :mod:`~agents.fastslam.association` (known and ML), :mod:`~agents.fastslam.jcbb` (joint
 compatibility), :mod:`~agents.fastslam.drift`, :mod:`~agents.fastslam.existence`,
-:mod:`~agents.fastslam.divergence`, :mod:`~agents.fastslam.resampling`, :mod:`~agents.fastslam.lineage`,
-:mod:`~agents.fastslam.settings` (the one construction route), :mod:`~agents.fastslam.filter`
-(the wiring) and :mod:`~agents.fastslam.presets`.
+:mod:`~agents.fastslam.divergence`, :mod:`~agents.fastslam.member_map` (a map reported apart from the
+particles'), :mod:`~agents.fastslam.resampling`, :mod:`~agents.fastslam.lineage`,
+:mod:`~agents.fastslam.settings` (the one construction route) with :mod:`~agents.fastslam.dataset_settings`,
+:mod:`~agents.fastslam.filter` (the wiring) and :mod:`~agents.fastslam.presets`.
 """
 
 from agents.fastslam.filter import FastSLAM

@@ -27,12 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from agents.estimator import SLAMEstimate, check_observation, check_scan
+from agents.estimator import SLAMEstimate, check_control, check_observation, check_scan
 from agents.fastslam.association import LATE, NEW, UPDATE, Association, Decision, association_type
 from agents.fastslam.backend import compiled_steps
 from agents.fastslam.kim import AugmentedUnscentedProposal
 from agents.fastslam.landmarks import initialise_landmarks, scan_nis, update_landmarks
 from agents.fastslam.lineage import Lineage
+from agents.fastslam.member_map import MemberMap
 from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import SLOTS, Plan, SlotTransforms
 from agents.fastslam.proposal import GWIProposal, MotionSampling, PoseStep
@@ -95,6 +96,7 @@ class FastSLAM:
         if settings.exact_weight and not self.association.supports_exact_weight:
             raise ValueError(f"exact_weight is implemented for association='known' only, not {settings.association!r}")
         self.particles: ParticleSet | None = None
+        self.member_map = MemberMap(type(self), settings, seed) if settings.member_map else None  # the reported map
 
     @property
     def association_mode(self) -> str:
@@ -127,14 +129,16 @@ class FastSLAM:
         self.nis_history: list[float] = []
         self.transforms.reset()
         self.association.reset(self.rng)
+        if self.member_map is not None:
+            self.member_map.reset(pose, seed)
 
     def observe(self, obs: Mapping[str, Any]) -> None:
         """One control step with ``obs["odometry"]``, then the scan if the mask has any slot set."""
         ps = self._require_reset()
         control, dt, scan = check_observation(obs)  # finite odometry of 2 numbers, dt >= 0
-        if control.shape != (self.motion_model.control_dim,):
-            raise ValueError(f"obs['odometry'] must be {self.motion_model.control_dim} numbers, got {control!r}")
-        self._predict(ps, control, self.dt if dt is None else dt, record=scan is None)
+        dt = self.dt if dt is None else dt
+        self._predict(ps, check_control(control, dt, self.motion_model.control_dim, "obs['odometry']"), dt,
+                      record=scan is None)  # fmt: skip
         if scan is not None:
             self.update(*scan)
 
@@ -147,16 +151,10 @@ class FastSLAM:
         add the right amount of uncertainty per second.
         """
         ps = self._require_reset()
-        control = np.asarray(control, dtype=np.float64)
-        if control.shape != (self.motion_model.control_dim,) or not all(map(math.isfinite, control)):
-            raise ValueError(f"control must be {self.motion_model.control_dim} finite numbers, got {control!r}")
-        if not (math.isfinite(dt) and dt >= 0):
-            raise ValueError(f"dt must be a finite duration >= 0 [s], got {dt!r}")
-        self._predict(ps, control, dt, record=True)
+        self._predict(ps, check_control(control, dt, self.motion_model.control_dim), dt, record=True)
 
     def _predict(self, ps: ParticleSet, control: np.ndarray, dt: float, *, record: bool) -> None:
-        """:meth:`predict` after its checks; ``record``: append the pose estimate to the path (not before a
-        scan, whose update appends it)."""
+        """:meth:`predict` after its checks; ``record``: append the pose estimate to the path (a scan's update does)."""
         if dt > 0:
             self.pose_step.predict(ps, control, dt, self.rng)
         if record:
@@ -173,13 +171,15 @@ class FastSLAM:
             self._update_scan(ps, scan, predicted)
             self._weights = None
         self._record_step(ps)
+        if self.member_map is not None:  # after the resampling, at the pose estimate the path records
+            self.member_map.follow(*self.pose_estimate(), ids, z)
 
     def estimate(self) -> SLAMEstimate:
-        """Weighted pose and map summary of the particle set."""
+        """Weighted pose and map summary of the particle set (the map: the member map's with ``member_map``)."""
         ps = self._require_reset()
         w = ps.weights()
         pose_mean, pose_cov = ps.pose_summary(w)
-        ids, means, covs = self.association.map_estimate(ps, w)
+        ids, means, covs = (self.member_map or self.association).map_estimate(ps, w)
         return SLAMEstimate(pose_mean, pose_cov, ids, means, covs, ps.poses.copy(), w)
 
     def pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
@@ -190,7 +190,7 @@ class FastSLAM:
     def map_means(self) -> tuple[np.ndarray, np.ndarray]:
         """``estimate().landmark_ids`` and ``landmark_means`` (known association: without the covariances)."""
         ps = self._require_reset()
-        return self.association.map_means(ps, self._normalised_weights(ps))
+        return (self.member_map or self.association).map_means(ps, self._normalised_weights(ps))
 
     @property
     def path(self) -> np.ndarray:
