@@ -137,7 +137,7 @@ class FastSLAMSettings:
         ML association: each landmark takes at most one measurement per scan.
         False lets it take several, as a particle that maps a cluster of close
         landmarks as fewer landmarks needs (JCBB's joint test keeps it); on
-        UTIAS MRCLAM it lowers the mean ATE and raises the map OSPA (README).
+        UTIAS MRCLAM it lowers the mean ATE and raises the map OSPA, which ``member_map`` wins back (README).
     member_map : int
         ML and JCBB association: with a positive count, the map estimate is a
         member map instead of the particles' own: a FastSLAM 1.0 particle set
