@@ -19,6 +19,7 @@ Its particles draw from their own generator, seeded with the filter's seed plus
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -46,7 +47,8 @@ class MemberMap:
         The filter class (:class:`agents.fastslam.FastSLAM`), passed in to keep the import one way.
     settings : FastSLAMSettings
         The filter's settings; the member map takes them with ``member_map`` particles, mutual
-        exclusion, and sampled association only with more than one particle.
+        exclusion, sampled association only with more than one particle, and without a divergence
+        guard, NIS record or lineage of its own.
     seed : int, optional
         The filter's seed.
     """
@@ -58,6 +60,11 @@ class MemberMap:
             member_map=0,
             mutual_exclusion=True,
             sample_association=settings.sample_association and count > 1,  # one particle takes the most likely
+            # the filter's own guard, NIS and lineage speak for the run; the member map's would only repeat them
+            divergence_fraction=1.0,
+            divergence_nis=math.inf,
+            record_nis=False,
+            keep_lineage=False,
         )
         linearization = Linearization()
         self.filter = filter_type(

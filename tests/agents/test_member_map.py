@@ -29,6 +29,8 @@ def test_the_member_map_leaves_the_particles_and_their_path_as_they_are(paper41_
     np.testing.assert_array_equal(with_map.estimate().landmark_means, member.landmark_means)
     np.testing.assert_array_equal(with_map.map_means()[1], member.landmark_means)
     assert with_map.member_map.filter.n_particles == 3
+    assert with_map.diagnostics()["diverged"] == plain.diagnostics()["diverged"]  # the filter's guard speaks
+    assert not with_map.member_map.filter.association.watches_nis  # the member map keeps no guard of its own
     assert not np.array_equal(member.landmark_means, plain.estimate().landmark_means)
 
 
