@@ -34,6 +34,7 @@ _EXPORTS = {
     "RunResult": "agents.evaluation",
     "SLAMEstimate": "agents.estimator",
     "build": "agents.fastslam",
+    "check_control": "agents.estimator",
     "check_observation": "agents.estimator",
     "check_scan": "agents.estimator",
     "for_log": "agents.fastslam",
@@ -56,6 +57,7 @@ __all__ = [
     "RunResult",
     "SLAMEstimate",
     "build",
+    "check_control",
     "check_observation",
     "check_scan",
     "for_log",
@@ -75,6 +77,7 @@ if TYPE_CHECKING:
         ReportsLineage,
         ReportsPartialEstimates,
         SLAMEstimate,
+        check_control,
         check_observation,
         check_scan,
     )

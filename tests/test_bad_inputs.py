@@ -230,6 +230,9 @@ CASES: list[tuple[str, Callable, type, str]] = [
     ("predict nan control", lambda: _reset(make()).predict(np.array([1.0, np.nan]), 0.1), ValueError, "control"),
     ("predict negative dt", lambda: _reset(make()).predict(np.zeros(2), -0.1), ValueError, "dt must be"),
     ("make member map known ids", lambda: make(member_map=5), ValueError, "member_map"),
+    ("check_control length", lambda: agents.check_control([0.0], 0.1, 2), ValueError, "control must be 2 finite"),
+    ("check_control inf", lambda: agents.check_control([0.0, np.inf], 0.1, 2, "u"), ValueError, "u must be 2"),
+    ("check_control nan dt", lambda: agents.check_control([0.0, 0.0], np.nan, 2), ValueError, "dt must be"),
 ]
 # fmt: on
 
