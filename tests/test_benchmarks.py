@@ -217,7 +217,10 @@ def test_every_landmark_ospa_counts_what_the_report_thresholds_leave_out(utias_e
     from bench_utias import every_landmark_ospa
 
     log = load_utias(utias_excerpt, 1)
-    agent = agents.for_log("fastslam2", log, n_particles=5, seed=1, association="ml", report_detection_share=0.5)
+    # the particles' own map (the member map's reading is tested below)
+    agent = agents.for_log(
+        "fastslam2", log, n_particles=5, seed=1, association="ml", report_detection_share=0.5, member_map=0
+    )
     result = agents.replay(agent, log)
     assert agent.estimate().landmark_means.shape[0] >= 1  # matched in every scan that expected it: reported
     assert every_landmark_ospa(agent, log, result) == pytest.approx(result.aligned_map_ospa_m)

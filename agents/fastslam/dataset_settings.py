@@ -31,6 +31,17 @@ __all__ = ["DATASET_SETTINGS"]
 #: ``utias_ufastslam_seeds_11_20_nearest_first_numba.json`` against ``..._as_logged_numba.json``).
 #: UTIAS's map reports without a confirmation count (``report_after=0``): 3 raised the hybrid's mean OSPA
 #: over seeds 1-10 from 0.978 to 0.995 m (SE 0.022; ``utias_report_after_hybrid_seeds_1_10_numba.json``).
+#: UTIAS, ML association: a landmark may take several measurements of a scan (``mutual_exclusion=False``),
+#: which keeps a cluster's measurements on that cluster's landmarks, and the map estimate is a member map
+#: of 20 particles that keeps the exclusion (``member_map=20``, :mod:`agents.fastslam.member_map`). Over
+#: seeds 1-30 (calibrated odometry, 150 runs per estimator, paired with the same runs under exclusion and
+#: the particles' map) the hybrid's mean ATE fell by 0.031 m (SE 0.019), to 1.43 times known association's,
+#: and its map OSPA by 0.054 m (SE 0.044), to 0.937 m; FastSLAM 2.0's and UFastSLAM's ATEs moved by +0.005
+#: and +0.015 m (SE 0.020, 0.023) and their OSPAs by -0.043 and -0.113 m (SE 0.047, 0.044)
+#: (``utias_member_map_hybrid_held_out_seeds_1_30_numba.json``,
+#: ``utias_member_map_fastslam2_ufastslam_held_out_seeds_1_30_numba.json``). The member map alone, with the
+#: exclusion kept, left every path as it was and moved the OSPA by -0.040, -0.024 and -0.005 m (FastSLAM
+#: 2.0, hybrid, UFastSLAM; SE 0.029, 0.024, 0.029; ``utias_member_map_only_*_numba.json``): it serves the pair.
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
     "utias": {
@@ -40,6 +51,8 @@ DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
             "revisit_inflation": False,
             "report_detection_share": 0.25,
             "report_after": 0,
+            "mutual_exclusion": False,
+            "member_map": 20,
         }
     },
 }

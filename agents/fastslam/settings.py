@@ -137,14 +137,16 @@ class FastSLAMSettings:
         ML association: each landmark takes at most one measurement per scan.
         False lets it take several, as a particle that maps a cluster of close
         landmarks as fewer landmarks needs (JCBB's joint test keeps it); on
-        UTIAS MRCLAM it lowers the mean ATE and raises the map OSPA, which ``member_map`` wins back (README).
+        UTIAS MRCLAM it lowers the mean ATE and raises the map OSPA, which ``member_map`` wins back (README);
+        :data:`DATASET_SETTINGS` turns it off, with ``member_map=20``, for those logs under ML association.
     member_map : int
         ML and JCBB association: with a positive count, the map estimate is a
         member map instead of the particles' own: a FastSLAM 1.0 particle set
         of this size that follows the filter's pose estimate after each scan
         and associates with mutual exclusion (:mod:`agents.fastslam.member_map`).
         It leaves the particles' paths as they are, so it pairs with
-        ``mutual_exclusion=False``, whose merged maps it replaces. 0: off.
+        ``mutual_exclusion=False``, whose merged maps it replaces. 0: off (20 for UTIAS MRCLAM
+        logs under ML association, :data:`DATASET_SETTINGS`).
     report_after : int
         ML and JCBB association: the map estimate reports a landmark once its
         existence counter has reached this value (0: every landmark held). The

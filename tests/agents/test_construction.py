@@ -80,6 +80,20 @@ def test_dataset_recommendations_depend_on_the_association(logs):
     assert settings_for(victoria).measurement_model.range_noise_per_m == 0.0
 
 
+def test_utias_ml_drops_the_exclusion_and_reports_a_member_map(logs):
+    utias = logs["utias"]
+    chosen = settings_for(utias, association="ml")
+    assert not chosen.mutual_exclusion and chosen.member_map == 20
+    for association in ("jcbb", "known"):  # JCBB keeps its joint test's exclusion; known ids need neither
+        other = settings_for(utias, association=association)
+        assert other.mutual_exclusion and other.member_map == 0
+    est = agents.for_log("hybrid", utias, n_particles=5, seed=1, association="ml")
+    assert est.member_map is not None and est.member_map.filter.settings.mutual_exclusion
+    assert est.member_map.filter.settings.n_particles == 20
+    # the caller wins: the particles' own map again
+    assert agents.for_log("hybrid", utias, n_particles=5, seed=1, association="ml", member_map=0).member_map is None
+
+
 def test_env_and_config_routes_agree(paper41_log):
     import gymnasium as gym
 
