@@ -309,6 +309,7 @@ class ExperimentSpec:
         """Everything a finished run depends on (more seeds or robots extend an experiment, the rest may not change)."""
         from agents.experiment.numerics import package_version
         from agents.experiment.plugins import resolve_agent
+        from agents.fastslam.settings import defaults_digest
 
         logs = self.logs.identity()
         logs.pop("robots", None)
@@ -317,6 +318,8 @@ class ExperimentSpec:
         return {
             "format": FORMAT,
             "code_version": code_version,
+            # the built-in estimators' defaults: runs written under other recommendations are not resumed
+            "estimator_defaults": defaults_digest(),
             "plugin_sources": plugins,
             **logs,
             "particles": self.particles,

@@ -73,6 +73,7 @@ from agents.experiment.sweep_axes import (
 )
 from agents.fastslam import FastSLAMSettings
 from agents.fastslam.plan import all_plan_codes, is_plan_code
+from agents.fastslam.settings import defaults_digest
 from agents.replay import replay
 
 __all__ = [
@@ -265,6 +266,7 @@ class SweepSpec:
             "format": FORMAT,
             "kind": "sweep",
             "code_version": code_version,
+            "estimator_defaults": defaults_digest(),  # as the experiment's identity (agents.experiment.spec)
             "plugin_sources": plugins,
             "plans": list(self.plans),
             "scenarios": list(self.scenarios),

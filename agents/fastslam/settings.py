@@ -11,6 +11,8 @@ plug-in construction) goes through it.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 from typing import Any
 
@@ -22,7 +24,7 @@ from agents.fastslam.dataset_settings import DATASET_SETTINGS
 from agents.fastslam.resampling import RESAMPLERS
 from agents.models import MotionModel, RangeBearingModel, motion_model_for
 
-__all__ = ["DATASET_SETTINGS", "FastSLAMSettings", "settings_for"]
+__all__ = ["DATASET_SETTINGS", "FastSLAMSettings", "defaults_digest", "settings_for"]
 
 Matrix = tuple[tuple[float, ...], ...]
 
@@ -396,3 +398,22 @@ def settings_for(source: Any = None, *, n_landmarks: int | None = None, **overri
     if missing:
         raise ValueError(f"without a source (env, EnvConfig or EpisodeLog) the settings need {missing}")
     return FastSLAMSettings(**values)
+
+
+def defaults_digest() -> str:
+    """A 16-hex digest of every setting's default and of :data:`DATASET_SETTINGS`.
+
+    The experiment store's identity carries it, so that a results folder written under other defaults
+    (a recommendation changed since) is refused instead of resumed. ``backend`` is left out: its
+    default follows what is installed, and the store records the arithmetic apart.
+    """
+    defaults = {}
+    for f in dataclasses.fields(FastSLAMSettings):
+        if f.name == "backend":
+            continue
+        if f.default is not dataclasses.MISSING:
+            defaults[f.name] = repr(f.default)
+        elif callable(f.default_factory):
+            defaults[f.name] = repr(f.default_factory())
+    text = json.dumps({"defaults": defaults, "datasets": DATASET_SETTINGS}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -94,6 +94,24 @@ def test_utias_ml_drops_the_exclusion_and_reports_a_member_map(logs):
     assert agents.for_log("hybrid", utias, n_particles=5, seed=1, association="ml", member_map=0).member_map is None
 
 
+def test_the_defaults_digest_follows_every_default_and_recommendation(monkeypatch):
+    import dataclasses
+
+    import agents.fastslam.settings as settings_module
+
+    before = settings_module.defaults_digest()
+    assert before == settings_module.defaults_digest() and len(before) == 16
+    field = next(f for f in dataclasses.fields(FastSLAMSettings) if f.name == "member_map")
+    monkeypatch.setattr(field, "default", 3)  # a default changed
+    assert settings_module.defaults_digest() != before
+    monkeypatch.undo()
+    changed = {**DATASET_SETTINGS, "victoria_park": {"any": {"gate_new": 30.0}}}  # a recommendation changed
+    monkeypatch.setattr(settings_module, "DATASET_SETTINGS", changed)
+    assert settings_module.defaults_digest() != before
+    monkeypatch.undo()
+    assert settings_module.defaults_digest() == before
+
+
 def test_env_and_config_routes_agree(paper41_log):
     import gymnasium as gym
 

@@ -108,6 +108,26 @@ def test_a_broken_config_is_refused_with_a_way_out(tmp_path, tiny_scenario, refe
     assert summary == json.loads(json.dumps(ref_summary))
 
 
+def test_runs_written_under_other_estimator_defaults_are_refused_then_recomputed(
+    tmp_path, tiny_scenario, reference, monkeypatch
+):
+    import agents.fastslam.settings as settings_module
+
+    ref_out, ref_summary = reference
+    out = tmp_path / "out"
+    shutil.copytree(ref_out, out)
+    # a dataset recommendation changed since the runs were written (a simulated log does not read it, but the
+    # store cannot know which runs a recommendation reaches)
+    changed = {**settings_module.DATASET_SETTINGS, "utias": {"ml": {"member_map": 5}}}
+    monkeypatch.setattr(settings_module, "DATASET_SETTINGS", changed)
+    with pytest.raises(ConfigMismatchError, match="estimator_defaults"):
+        run_experiment(spec_of(tiny_scenario), out, progress=False)
+    with pytest.warns(RuntimeWarning, match="quarantine"):
+        records = run_experiment(spec_of(tiny_scenario), out, progress=False, force_resume=True)
+    assert len(list((out / "runs" / ".quarantine").glob("*.npz"))) == 3  # none of the old runs was reused
+    assert without_wall_time(summarise(spec_of(tiny_scenario), records)) == ref_summary
+
+
 @pytest.mark.parametrize("where", ["file", "under a file"])
 def test_out_that_cannot_be_a_folder_exits_2(tmp_path, tiny_scenario, capsys, where):
     blocker = tmp_path / "blocker"

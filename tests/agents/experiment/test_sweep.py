@@ -94,6 +94,16 @@ def test_more_seeds_extend_the_same_sweep():
     assert SweepSpec(plans=("LLLL",)).identity() != a.identity()
 
 
+def test_a_sweep_written_under_other_estimator_defaults_is_another_sweep(monkeypatch):
+    import agents.fastslam.settings as settings_module
+
+    before = SweepSpec(plans=("CCUU",)).identity()
+    changed = {**settings_module.DATASET_SETTINGS, "utias": {}}  # a recommendation withdrawn
+    monkeypatch.setattr(settings_module, "DATASET_SETTINGS", changed)
+    after = SweepSpec(plans=("CCUU",)).identity()
+    assert after != before and {k for k in after if after[k] != before[k]} == {"estimator_defaults"}
+
+
 # ------------------------------------------------------------------ running
 def _small(tiny_scenario: str, **changes) -> SweepSpec:
     base = {"plans": ("CCUU", "LLLL"), "scenarios": (tiny_scenario,), "noise": ("low",), "particles": (8, 16),
