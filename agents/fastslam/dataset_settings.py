@@ -42,6 +42,9 @@ __all__ = ["DATASET_SETTINGS"]
 #: ``utias_member_map_fastslam2_ufastslam_held_out_seeds_1_30_numba.json``). The member map alone, with the
 #: exclusion kept, left every path as it was and moved the OSPA by -0.040, -0.024 and -0.005 m (FastSLAM
 #: 2.0, hybrid, UFastSLAM; SE 0.029, 0.024, 0.029; ``utias_member_map_only_*_numba.json``): it serves the pair.
+#: With the member map's landmark steps taking the pose estimate's covariance (``MemberMap.landmark_noise``)
+#: the defaults' mean OSPAs are 0.930, 0.999 and 0.933 m (hybrid, FastSLAM 2.0, UFastSLAM; seeds 1-30,
+#: ``utias_member_map_pose_noise_held_out_seeds_1_30_numba.json``), the paths unchanged.
 DATASET_SETTINGS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "victoria_park": {"any": {"gate_new": 40.0, "revisit_inflation": False}},
     "utias": {

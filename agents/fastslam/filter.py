@@ -22,7 +22,7 @@ scan is over its measurements (the update is sequential).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -96,6 +96,7 @@ class FastSLAM:
         if settings.exact_weight and not self.association.supports_exact_weight:
             raise ValueError(f"exact_weight is implemented for association='known' only, not {settings.association!r}")
         self.particles: ParticleSet | None = None
+        self.landmark_noise: Callable[..., np.ndarray] = measurement_noise_at  # R(z) of the landmark steps
         self.member_map = MemberMap(type(self), settings, seed) if settings.member_map else None  # the reported map
 
     @property
@@ -145,10 +146,9 @@ class FastSLAM:
     def predict(self, control: np.ndarray, dt: float) -> None:
         """Propagate every particle with the odometry ``control`` over ``dt`` [s] (Eqs. 4-5).
 
-        ``control_noise_cov`` is the odometry noise over a step of the nominal
-        ``dt``; a step of another duration uses it times ``nominal dt / dt``
-        (white noise in continuous time), so irregular time stamps (real logs)
-        add the right amount of uncertainty per second.
+        ``control_noise_cov`` is the odometry noise over a step of the nominal ``dt``; a step of another
+        duration uses it times ``nominal dt / dt`` (white noise in continuous time), so irregular time
+        stamps (real logs) add the right amount of uncertainty per second.
         """
         ps = self._require_reset()
         self._predict(ps, check_control(control, dt, self.motion_model.control_dim), dt, record=True)
@@ -250,7 +250,7 @@ class FastSLAM:
                 if not chosen.size:
                     continue
                 slots = decision.slots[chosen]
-                noise = measurement_noise_at(self.measurement_model, self.measurement_noise_cov, z[k])
+                noise = self.landmark_noise(self.measurement_model, self.measurement_noise_cov, z[k])
                 if wanted == NEW:
                     slots = scan.place_new(chosen, slots)
                     initialise_landmarks(

@@ -11,7 +11,11 @@ own motion but takes the filter's pose estimate (weighted mean and mixture
 covariance) after each scan, associates the scan with mutual exclusion and the
 filter's other association settings, and reports its most probable particle's
 map as the filter's map estimate. Nothing flows back: the filter's particles,
-weights and path are those of the same filter without it.
+weights and path are those of the same filter without it. Its particles stand at
+the pose estimate, not at a pose drawn from it, so its landmark steps (Eqs.
+10-13) take the estimate's uncertainty into R: R(z) + H_s P H_s^T, with H_s the
+measurement's Jacobian in the pose at the point z measures
+(:meth:`MemberMap.landmark_noise`).
 
 Its particles draw from their own generator, seeded with the filter's seed plus
 :data:`SEED_OFFSET` (unseeded when the filter is).
@@ -28,6 +32,7 @@ from agents.fastslam.particles import ParticleSet
 from agents.fastslam.plan import Plan
 from agents.fastslam.settings import FastSLAMSettings
 from agents.gwi import Linearization
+from agents.models import RangeBearingModel, measurement_noise_at
 
 if TYPE_CHECKING:
     from agents.fastslam.filter import FastSLAM
@@ -70,6 +75,8 @@ class MemberMap:
         self.filter = filter_type(
             Plan(None, None, linearization, linearization), own, seed=_offset(seed), name="member map"
         )
+        self.filter.landmark_noise = self.landmark_noise
+        self._pose_mean, self._pose_cov = np.zeros(3), np.zeros((3, 3))
 
     def reset(self, initial_pose: np.ndarray, seed: int | None = None) -> None:
         """Start at ``initial_pose`` with an empty map (``seed``: the filter's reset seed)."""
@@ -80,9 +87,17 @@ class MemberMap:
         and take the scan (``ids`` (K,), ``z`` (K, 2): range [m], bearing [rad])."""
         ps = self.filter.particles
         assert ps is not None  # reset() starts it
-        ps.poses[:] = pose_mean
-        ps.pose_covs[:] = 0.5 * (pose_cov + pose_cov.T)  # the gates' H P H^T needs it symmetric
+        self._pose_mean, self._pose_cov = pose_mean, 0.5 * (pose_cov + pose_cov.T)  # H P H^T needs it symmetric
+        ps.poses[:] = self._pose_mean
+        ps.pose_covs[:] = self._pose_cov
         self.filter.update(ids, z[:, 0], z[:, 1])
+
+    def landmark_noise(self, model: RangeBearingModel, base: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """R(z) + H_s P H_s^T of the member particles' landmark steps: ``model``'s R at ``z`` (range [m],
+        bearing [rad]; ``base`` its constant part) and the pose estimate's covariance P through the
+        Jacobian H_s (2, 3) at the pose estimate and the point z measures from it."""
+        h_pose = model.jacobians(self._pose_mean, model.inverse(z, self._pose_mean))[0]
+        return measurement_noise_at(model, base, z) + h_pose @ self._pose_cov @ h_pose.T
 
     # the association's map reporting, which it stands in for: the filter's particles and weights are not read
     def map_estimate(self, ps: ParticleSet, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

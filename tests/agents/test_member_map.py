@@ -50,6 +50,28 @@ def test_the_member_map_keeps_apart_two_landmarks_the_particles_merge():
     np.testing.assert_allclose(member.poses, np.broadcast_to(est.pose_estimate()[0], member.poses.shape))
 
 
+def test_the_member_maps_landmark_steps_take_the_pose_estimates_uncertainty():
+    # a new landmark measured from an uncertain pose estimate: Eq. 13 with R + H_s P H_s^T gives FastSLAM 1.0's
+    # J R J^T plus the pose's share G_s P G_s^T, G_s = -H_m^-1 H_s
+    member = make_ml(n=3, member_map=1, report_after=0).member_map
+    pose, pose_cov, z = np.array([1.0, 2.0, 0.3]), np.diag([0.04, 0.09, 0.01]), np.array([[8.0, 0.2]])
+    covs = []
+    for cov in (np.zeros((3, 3)), pose_cov):
+        member.reset(np.zeros(3))
+        member.follow(pose, cov, np.array([-1]), z)
+        ps = member.filter.particles
+        assert ps.exists[0].sum() == 1
+        covs.append(ps.landmark_covs[0, np.flatnonzero(ps.exists[0])[0]].copy())
+    model = member.filter.measurement_model
+    h_pose, h_landmark = model.jacobians(pose, model.inverse(z[0], pose))
+    g_pose = -np.linalg.solve(h_landmark, h_pose)
+    np.testing.assert_allclose(covs[1] - covs[0], g_pose @ pose_cov @ g_pose.T, rtol=1e-8, atol=1e-12)
+    # the heading's variance alone adds to the bearing's and not to the range's (d bearing / d heading = -1)
+    member.follow(pose, np.diag([0.0, 0.0, 0.01]), np.zeros(0, dtype=int), np.zeros((0, 2)))
+    base = member.filter.measurement_noise_cov
+    np.testing.assert_allclose(member.landmark_noise(model, base, z[0]) - base, [[0.0, 0.0], [0.0, 0.01]], atol=1e-15)
+
+
 def test_the_member_map_draws_from_its_own_seeded_stream(paper41_high_log):
     maps = [_run(paper41_high_log, member_map=4, sample_association=True)[0].estimate() for _ in range(2)]
     np.testing.assert_array_equal(maps[0].landmark_means, maps[1].landmark_means)
