@@ -96,7 +96,7 @@ class FastSLAM:
         if settings.exact_weight and not self.association.supports_exact_weight:
             raise ValueError(f"exact_weight is implemented for association='known' only, not {settings.association!r}")
         self.particles: ParticleSet | None = None
-        self.landmark_noise: Callable[..., np.ndarray] = measurement_noise_at  # R(z) of the landmark steps
+        self.landmark_noise: Callable[..., np.ndarray] = measurement_noise_at  # landmark steps' R; MemberMap adds P
         self.member_map = MemberMap(type(self), settings, seed) if settings.member_map else None  # the reported map
 
     @property
